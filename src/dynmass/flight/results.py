@@ -7,7 +7,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._plotting import PlotResult, new_axes
 from ..dofs import DOF, format_dof
+from ..io._results import ResultMixin
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray
@@ -15,7 +17,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 # =================================================================== results
 @dataclass(frozen=True, repr=False)
-class ForceEstimate:
+class ForceEstimate(ResultMixin):
     """Forcing function identified from a flight record (:func:`identify_force`).
 
     Attributes
@@ -141,21 +143,20 @@ class ForceEstimate:
             },
         )
 
-    def plot(self, component: int = 0, response: int | None = None, axes: Any = None) -> Any:
+    def plot(self, component: int = 0, response: int | None = None, *, ax: Any = None, axes: Any = None) -> PlotResult:
         """The paper's Figs. 5-6: a response and a force component in time and frequency.
 
-        Returns (figure, axes 2x2): response time history, its Fourier amplitude,
-        force time history, its Fourier amplitude (``dt |X|``).
+        A :class:`~dynmass.PlotResult`: figure ``"force"``, axes ``"force/response"``
+        (response time history), ``"force/response_spectrum"`` (its Fourier amplitude
+        ``dt |A|``), ``"force/force"`` (force time history), ``"force/force_spectrum"``
+        (``dt |F|``).  ``ax``: four existing axes (2 x 2 or row by row) to draw into
+        (``axes`` is its former spelling).
         """
-        import matplotlib.pyplot as plt
-
         r = component if response is None else response
         r = min(r, len(self.meas_dofs) - 1)
-        if axes is None:
-            fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
-        else:
-            fig = np.asarray(axes).flat[0].figure
-        ax = np.asarray(axes)
+        new = ax is None and axes is None
+        fig, panel = new_axes(ax if ax is not None else axes, 4, nrows=2, ncols=2, figsize=(11, 6.5))
+        ax = np.array(panel, dtype=object).reshape(2, 2)
         pos = self.freq > 0
         mlab, flab = format_dof(self.meas_dofs[r]), format_dof(self.force_dofs[component])
         ax[0, 0].plot(self.time, self.measured[:, r], lw=0.8, label="measured (pre-processed)")
@@ -173,12 +174,14 @@ class ForceEstimate:
             a.set_xlim(0, min(self.freq[-1], 1.5 * self.band[1]))
         for a in ax.flat:
             a.grid(True, alpha=0.3)
-        fig.tight_layout()
-        return fig, axes
+        if new:
+            fig.tight_layout()
+        names = ("response", "response_spectrum", "force", "force_spectrum")
+        return PlotResult.of({"force": fig}, {f"force/{n}": a for n, a in zip(names, panel)})
 
 
 @dataclass(frozen=True, repr=False)
-class PredictedResponse:
+class PredictedResponse(ResultMixin):
     """Response of a new spacecraft on the launch vehicle (:func:`predict_response`).
 
     Attributes
@@ -257,15 +260,15 @@ class PredictedResponse:
             attrs={"Q": self.Q, "band": list(self.band)},
         )
 
-    def plot(self, axes: Any = None) -> Any:
-        """Interface force, interface acceleration and the SRS of the recovered outputs."""
-        import matplotlib.pyplot as plt
+    def plot(self, *, ax: Any = None, axes: Any = None) -> PlotResult:
+        """Interface force, interface acceleration and the SRS of the recovered outputs.
 
-        if axes is None:
-            fig, axes = plt.subplots(1, 3, figsize=(14, 4))
-        else:
-            fig = np.asarray(axes).flat[0].figure
-        ax = np.asarray(axes).ravel()
+        A :class:`~dynmass.PlotResult`: figure ``"prediction"``, axes ``"prediction/force"``,
+        ``"prediction/accel"``, ``"prediction/srs"``; ``ax``: three existing axes to draw
+        into (``axes`` is its former spelling).
+        """
+        new = ax is None and axes is None
+        fig, ax = new_axes(ax if ax is not None else axes, 3, ncols=3, figsize=(14, 4))
         for j, d in enumerate(self.interface[:3]):
             ax[0].plot(self.time, self.interface_force[:, j], lw=0.8, label=format_dof(d))
             ax[1].plot(self.time, self.interface_accel[:, j], lw=0.8, label=format_dof(d))
@@ -279,5 +282,6 @@ class PredictedResponse:
         for a in ax:
             a.grid(True, which="both", alpha=0.3)
             a.legend(fontsize="x-small")
-        fig.tight_layout()
-        return fig, axes
+        if new:
+            fig.tight_layout()
+        return PlotResult.of({"prediction": fig}, {f"prediction/{n}": a for n, a in zip(("force", "accel", "srs"), ax)})

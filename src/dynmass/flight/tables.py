@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import LabelError, ShapeError
+from ..io._results import ResultMixin
 from .recovery import k_factor
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -139,7 +140,7 @@ def percent_difference(ours: Any, reference: Any) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class CLAResults:
+class CLAResults(ResultMixin):
     """Extremes of every recovery set in every event: ``results[event][set]`` -> :class:`SetExtremes`.
 
     Attributes
@@ -333,12 +334,6 @@ class CLAResults:
                                                               coords={dims[0]: list(ex.labels), dims[1]: list(ex.cases)},
                                                               attrs={"units": ex.units})
         return xr.Dataset(data, attrs={"content": "coupled loads analysis extremes (dynmass.flight.cla)"})
-
-    def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
-        """Write :meth:`to_xarray` to netCDF."""
-        p = Path(path)
-        self.to_xarray().to_netcdf(p)
-        return p
 
     def report_section(self, max_rows: int = 30) -> tuple[str, str]:
         """``(heading, html)`` for :func:`dynmass.report.write_html_report`: one envelope table per set."""

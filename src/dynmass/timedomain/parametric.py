@@ -20,7 +20,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._plotting import PlotResult, new_axes
 from ..errors import InputTypeError
+from ..io._results import ResultMixin
 from .controller import SineController, SineSweep
 from .plant import NonlinearMode, Plant
 from .shaker import Shaker
@@ -120,12 +122,16 @@ def grid(
     return [Case("", d, r, c, m, nl) for d, r, c, m, nl in itertools.product(damping, rate, compression, max_rate, nonlinear)]
 
 
-class StudyResult:
-    """Results of :func:`run_cases`: one :class:`TimeResult` and one metrics dict per case."""
+@dataclass(frozen=True, eq=False, repr=False)
+class StudyResult(ResultMixin):
+    """Results of :func:`run_cases`: one :class:`TimeResult` and one metrics dict per case (a frozen dataclass)."""
 
-    def __init__(self, cases: Sequence[Case], results: Sequence[TimeResult]) -> None:
-        self.cases = list(cases)
-        self.results = list(results)
+    cases: list[Case]
+    results: list[TimeResult]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "cases", list(self.cases))
+        object.__setattr__(self, "results", list(self.results))
 
     @property
     def labels(self) -> list[str]:
@@ -164,11 +170,14 @@ class StudyResult:
         names = sorted(self.results[0].metrics) if self.results else []
         return xr.Dataset({k: (("case",), self.metric(k)) for k in names}, coords={"case": self.labels})
 
-    def plot(self) -> Any:
-        """Control error and rate of change of the correction against frequency, one curve per case."""
-        import matplotlib.pyplot as plt
+    def plot(self, *, ax: Any = None) -> PlotResult:
+        """Control error and rate of change of the correction against frequency, one curve per case.
 
-        fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(10, 7))
+        A :class:`~dynmass.PlotResult` with the figure ``"cases"`` and the axes ``"cases/error"``
+        and ``"cases/rate"``; ``ax``: two existing axes to draw into instead.
+        """
+        new = ax is None
+        fig, (a1, a2) = new_axes(ax, 2, nrows=2, sharex=True, figsize=(10, 7))
         for lab, r in zip(self.labels, self.results):
             u = r.updates
             ok = u["valid"]
@@ -183,8 +192,9 @@ class StudyResult:
         for a in (a1, a2):
             a.grid(True, which="both", alpha=0.3)
         a1.legend(fontsize="small")
-        fig.tight_layout()
-        return fig
+        if new:
+            fig.tight_layout()
+        return PlotResult.of({"cases": fig}, {"cases/error": a1, "cases/rate": a2})
 
 
 def run_cases(

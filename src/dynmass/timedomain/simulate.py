@@ -46,21 +46,21 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import dataclasses
 import math
-import os
 import re
 import warnings
 from collections.abc import Iterator, Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.optimize
 
-from .._atomic import atomic_path
+from .._plotting import PlotResult, new_axes
 from .._validate import check_allocation
 from ..errors import InputTypeError, PhysicsError, ShapeError
+from ..io._results import ResultMixin
 from ..units import G
 from . import _kernel
 from .control_options import LoopOptions
@@ -790,8 +790,9 @@ def _backward_derivative(w: np.ndarray, prev: np.ndarray, dt: float) -> np.ndarr
 
 
 # ---------------------------------------------------------------------------- result
-class TimeResult:
-    """Outcome of :func:`simulate`.
+@dataclasses.dataclass(frozen=True, eq=False, repr=False, kw_only=True)
+class TimeResult(ResultMixin):
+    """Outcome of :func:`simulate` (a frozen dataclass).
 
     Attributes
     ----------
@@ -821,25 +822,35 @@ class TimeResult:
         metrics count the valid updates after the ``grace`` time and before an abort.
     """
 
-    def __init__(self, **kw: Any) -> None:
-        self.fs: float = kw["fs"]
-        self.decimate: int = kw["decimate"]
-        self.time: np.ndarray = kw["time"]
-        self.labels: tuple[Label, ...] = tuple(kw["labels"])
-        self.data: np.ndarray = kw["data"]
-        self.drive: np.ndarray = kw["drive"]
-        self.amplifier_output: np.ndarray = kw["amplifier_output"]
-        self.updates: dict[str, np.ndarray] = kw["updates"]
-        self.channels: tuple[Label, ...] = tuple(kw["channels"])
-        self.control: tuple[Label, ...] = tuple(kw["control"])
-        self.limit_channels: tuple[Label, ...] = tuple(kw["limit_channels"])
-        self.status: str = kw["status"]
-        self.abort_reason: str = kw.get("abort_reason", "")
-        self.nonlinear: np.ndarray | None = kw.get("nonlinear")
-        self.settings: dict[str, Any] = dict(kw.get("settings", {}))
-        self.elapsed: float = float(kw.get("elapsed", math.nan))
-        self.grace: float = float(kw.get("grace", 0.0))
-        self.metrics: dict[str, float] = self._metrics(kw.get("abort_time", math.nan), kw.get("abort_freq", math.nan))
+    fs: float
+    decimate: int
+    time: np.ndarray
+    labels: tuple[Label, ...]
+    data: np.ndarray
+    drive: np.ndarray
+    amplifier_output: np.ndarray
+    updates: dict[str, np.ndarray]
+    channels: tuple[Label, ...]
+    control: tuple[Label, ...]
+    limit_channels: tuple[Label, ...]
+    status: str
+    abort_reason: str = ""
+    nonlinear: np.ndarray | None = None
+    settings: dict[str, Any] = dataclasses.field(default_factory=dict)
+    elapsed: float = math.nan
+    grace: float = 0.0
+    abort_time: float = math.nan
+    abort_freq: float = math.nan
+    metrics: dict[str, float] = dataclasses.field(init=False)
+
+    def __post_init__(self) -> None:
+        put = object.__setattr__  # frozen: normalised once, here
+        for name in ("labels", "channels", "control", "limit_channels"):
+            put(self, name, tuple(getattr(self, name)))
+        put(self, "settings", dict(self.settings))
+        put(self, "elapsed", float(self.elapsed))
+        put(self, "grace", float(self.grace))
+        put(self, "metrics", self._metrics(self.abort_time, self.abort_freq))
 
     # ------------------------------------------------------------- access
     @property
@@ -902,16 +913,20 @@ class TimeResult:
         )
 
     # --------------------------------------------------------------- plots
-    def plot(self, channels: Sequence[Any] | None = None) -> Any:
+    def plot(self, channels: Sequence[Any] | None = None, *, ax: Any = None) -> PlotResult:
         """Achieved control profile, limit channels, drive and correction rate against frequency,
-        and the coil current / drive time histories.  Returns the matplotlib figure.
-        """
-        import matplotlib.pyplot as plt
+        and the coil current / drive time histories, as a :class:`~dynmass.PlotResult`.
 
+        One figure ``"closed_loop"`` of four axes ``"closed_loop/profile"``, ``".../error"``,
+        ``".../drive"`` (its twin ``".../rate"``) and ``".../time"``; ``ax``: four existing
+        axes (row by row) to draw into instead.
+        """
         u = self.updates
         f = u["freq"]
         ok = u["valid"]
-        fig, ax = plt.subplots(2, 2, figsize=(12, 8))
+        new = ax is None
+        fig, panel = new_axes(ax, 4, nrows=2, ncols=2, figsize=(12, 8))
+        ax = np.array(panel, dtype=object).reshape(2, 2)
         a = ax[0, 0]
         a.loglog(f, u["reference"], "k--", lw=1, label="reference")
         a.loglog(f[ok], u["control"][ok], label="control")
@@ -953,8 +968,11 @@ class TimeResult:
         a.set_title("time history" + (f" -- ABORTED: {self.abort_reason}" if self.aborted else ""), fontsize="small")
         a.legend(fontsize="small")
         a.grid(True, alpha=0.3)
-        fig.tight_layout()
-        return fig
+        if new:
+            fig.tight_layout()
+        names = ("profile", "error", "drive", "time")
+        return PlotResult.of({"closed_loop": fig}, {**{f"closed_loop/{n}": p for n, p in zip(names, panel)},
+                                                    "closed_loop/rate": a2})
 
     # --------------------------------------------------------------- export
     def to_xarray(self) -> xarray.Dataset:
@@ -990,13 +1008,6 @@ class TimeResult:
             ds["nonlinear_freq"] = (("update", "nonlinear_mode"), self.nonlinear[:, :, 0])
             ds["nonlinear_zeta"] = (("update", "nonlinear_mode"), self.nonlinear[:, :, 1])
         return ds
-
-    def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
-        """Write :meth:`to_xarray` to a netCDF-4 file (h5netcdf engine) atomically."""
-        path = Path(path)
-        with atomic_path(path) as tmp:
-            self.to_xarray().to_netcdf(tmp, engine="h5netcdf")
-        return path
 
 
 # ------------------------------------------------------------------------ simulate

@@ -9,8 +9,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._plotting import PlotResult, new_axes
 from ..dofs import DOF, format_dof
-from ..errors import LabelError
+from ..errors import InputTypeError, LabelError
 from ..units import G
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -43,41 +44,41 @@ def _curves(ax: Any, f: np.ndarray, items: list[tuple[str, np.ndarray]], ylabel:
     ax.grid(True, which="both", alpha=0.3)
 
 
-def plot_random(res: RandomTestResult, which: Sequence[str] | None) -> dict[str, Any]:
-    import matplotlib.pyplot as plt
-
+def plot_random(res: RandomTestResult, which: Sequence[str] | None, ax: Any = None) -> PlotResult:
     names = list(PLOTS) if which is None else list(which)
     bad = [w for w in names if w not in PLOTS]
     if bad:
         raise LabelError(f"which: unknown plot(s) {bad}; choose from {list(PLOTS)}")
-    f, figs = res.freq, {}
-    if "level" in names:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        ref = res.reference / G**2
-        ax.loglog(f, ref, "k--", label=f"reference ({res.summary().reference_grms:.2f} grms)")
-        ax.fill_between(f, ref / 2, ref * 2, color="0.85", label="+-3 dB")
-        ax.loglog(f, np.maximum(res.level / G**2, 1e-300), label=f"notched control ({res.control_grms:.2f} grms)")
-        _shade(ax, res.notches)
-        ax.set(xlabel="frequency [Hz]", ylabel="control ASD [g^2/Hz]", title="Control ASD")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
-        figs["level"] = fig
-    if "interface_force" in names:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        items = [(nm, res.interface_force_psd[:, j]) for j, nm in enumerate(res.force_names)]
-        items += [(f"{nm} limit", res.limit_values[:, j]) for j, nm in enumerate(res.limit_names) if nm in res.force_names]
-        _curves(ax, f, items, "ASD [N^2/Hz, (N m)^2/Hz]", "Interface load on the specimen vs limit", res.notches)
-        figs["interface_force"] = fig
-    if "recovered" in names and res.recovered_psd.shape[1]:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        items = [(format_dof(d), res.recovered_psd[:, j] / G**2) for j, d in enumerate(res.recovered_labels[:12])]
-        _curves(ax, f, items, "ASD [g^2/Hz]", "Specimen responses", res.notches)
-        figs["recovered"] = fig
-    if "drive" in names:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        _curves(ax, f, [(f"drive {format_dof(res.drive)}", res.drive_psd)], "ASD [N^2/Hz]", "Drive force", res.notches)
-        figs["drive"] = fig
-    return figs
+    if not res.recovered_psd.shape[1] and "recovered" in names:
+        names.remove("recovered")
+    if ax is not None and len(names) != 1:
+        raise InputTypeError(f"ax: give one Axes for one plot (which of length 1), got which={names}")
+    f = res.freq
+    figs: dict[str, Any] = {}
+    axes: dict[str, Any] = {}
+    for name in names:
+        fig, (a,) = new_axes(ax, figsize=(8, 4))
+        figs[name], axes[name] = fig, a
+        if name == "level":
+            ref = res.reference / G**2
+            a.loglog(f, ref, "k--", label=f"reference ({res.summary().reference_grms:.2f} grms)")
+            a.fill_between(f, ref / 2, ref * 2, color="0.85", label="+-3 dB")
+            a.loglog(f, np.maximum(res.level / G**2, 1e-300), label=f"notched control ({res.control_grms:.2f} grms)")
+            _shade(a, res.notches)
+            a.set(xlabel="frequency [Hz]", ylabel="control ASD [g^2/Hz]", title="Control ASD")
+            a.grid(True, which="both", alpha=0.3)
+            a.legend(fontsize="small")
+        elif name == "interface_force":
+            items = [(nm, res.interface_force_psd[:, j]) for j, nm in enumerate(res.force_names)]
+            items += [(f"{nm} limit", res.limit_values[:, j]) for j, nm in enumerate(res.limit_names)
+                      if nm in res.force_names]
+            _curves(a, f, items, "ASD [N^2/Hz, (N m)^2/Hz]", "Interface load on the specimen vs limit", res.notches)
+        elif name == "recovered":
+            items = [(format_dof(d), res.recovered_psd[:, j] / G**2) for j, d in enumerate(res.recovered_labels[:12])]
+            _curves(a, f, items, "ASD [g^2/Hz]", "Specimen responses", res.notches)
+        else:
+            _curves(a, f, [(f"drive {format_dof(res.drive)}", res.drive_psd)], "ASD [N^2/Hz]", "Drive force", res.notches)
+    return PlotResult.of(figs, axes)
 
 
 def _labels(name: str, labels: Sequence[DOF]) -> dict[str, Any]:

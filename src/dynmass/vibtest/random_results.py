@@ -14,17 +14,16 @@ Examples
 
 from __future__ import annotations
 
-import json
-import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._plotting import PlotResult
 from ..dofs import DOF, as_dofs, format_dof
 from ..errors import InputTypeError, LabelError
+from ..io._results import ResultMixin
 from ..psd import ResponsePSD, psd_response
 from ..units import G
 from .control import FORCE_CHANNELS
@@ -89,7 +88,7 @@ class RandomTestSummary:
 
 
 @dataclass(frozen=True)
-class RandomTestResult:
+class RandomTestResult(ResultMixin):
     """Outcome of :func:`dynmass.random_test`; every array is frequency-first, ASDs in SI units^2/Hz.
 
     Attributes
@@ -220,13 +219,16 @@ class RandomTestResult:
         return (f"RandomTestResult({f.size} lines {f[0]:g}..{f[-1]:g} Hz, drive {format_dof(self.drive)}, "
                 f"control {self.control_grms:.3g} grms of {float(self.rms(self.reference) / G):.3g}, {notch_txt})")
 
-    def plot(self, which: Sequence[str] | None = None) -> dict[str, Any]:
-        """Figures keyed by name: ``"level"`` (reference with +-3 dB, notched control ASD),
-        ``"interface_force"`` (load ASDs against their limits), ``"recovered"`` (specimen
-        response ASDs), ``"drive"`` (drive-force ASD)."""
+    def plot(self, which: Sequence[str] | None = None, *, ax: Any = None) -> PlotResult:
+        """Figures of the test as a :class:`~dynmass.PlotResult` keyed by name: ``"level"``
+        (reference with +-3 dB, notched control ASD), ``"interface_force"`` (load ASDs against
+        their limits), ``"recovered"`` (specimen response ASDs), ``"drive"`` (drive-force ASD).
+
+        ``ax``: one matplotlib Axes to draw one plot (``which`` of length 1) into.
+        """
         from ._random_plots import plot_random
 
-        return plot_random(self, which)
+        return plot_random(self, which, ax)
 
     # ------------------------------------------------------------ export
     def to_xarray(self) -> xarray.Dataset:
@@ -235,13 +237,3 @@ class RandomTestResult:
         from ._random_plots import to_dataset
 
         return to_dataset(self)
-
-    def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
-        """Write :meth:`to_xarray` to netCDF-4 (native complex, provenance, atomic)."""
-        from ..io._common import provenance
-        from ..io.netcdf import write_dataset
-
-        ds = self.to_xarray()
-        ds.attrs.update(provenance(content="dynmass.RandomTestResult"))
-        ds.attrs["notches"] = json.dumps([asdict(n) for n in self.notches])
-        return write_dataset(ds, path)

@@ -14,16 +14,16 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._atomic import atomic_path
+from .._plotting import PlotResult
 from ..dofs import DOF, as_dofs, format_dof
-from ..errors import FileFormatError, InputTypeError, LabelError, PhysicsError
+from ..errors import InputTypeError, LabelError, PhysicsError
+from ..io._results import ResultMixin, read_result
 from ..units import G
 from .capability import capability_values, ratings_text
 from .control import FORCE_CHANNELS
@@ -44,52 +44,6 @@ def _ms2_to_g(y: Any) -> Any:
 
 
 _COMP_UNITS = {1: "m/s^2", 2: "m/s^2", 3: "m/s^2", 4: "rad/s^2", 5: "rad/s^2", 6: "rad/s^2", 0: "m/s^2"}
-
-
-@dataclass(frozen=True)
-class PlotResult(Mapping[str, Any]):
-    """What ``plot()`` draws: the figures by plot name, the axes and the lines by name.
-
-    It reads as a mapping of plot name to figure (``figs["armature"]``,
-    ``dict(figs)``, ``figs.values()``), as ``plot()`` returned before.
-
-    Attributes
-    ----------
-    figures : dict
-        Plot name -> matplotlib Figure.
-    axes : dict
-        Axes by name: the plot name for a one-axes plot, ``"plot/panel"`` otherwise
-        (``"interface_force/moment"``, ``"drive/stroke"``).
-    lines : dict
-        ``"axes name/line label"`` -> Line2D (``"armature/Ry notched"``).
-    """
-
-    figures: dict[str, Any]
-    axes: dict[str, Any]
-    lines: dict[str, Any]
-
-    @property
-    def figure(self) -> Any:
-        """The figure when one plot was drawn (else the first)."""
-        return next(iter(self.figures.values()))
-
-    def __getitem__(self, name: str) -> Any:
-        if name not in self.figures:
-            raise LabelError(f"plot: no figure {name!r}; drawn are {list(self.figures)}")
-        return self.figures[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self.figures)
-
-    def __len__(self) -> int:
-        return len(self.figures)
-
-    def close(self) -> None:
-        """Close every figure (matplotlib keeps them open otherwise)."""
-        import matplotlib.pyplot as plt
-
-        for fig in self.figures.values():
-            plt.close(fig)
 
 
 @dataclass(frozen=True)
@@ -203,13 +157,9 @@ class SineTestSummary:
         return self.table()
 
 
-_COMPLEX_VARS = (
-    "control_accel", "interface_accel", "interface_force", "drive_force", "recovered", "shaker_accel", "armature_relative",
-)
-
-
-class SineTestResult:
-    """Outcome of :func:`sine_test`; every array is frequency-first.
+@dataclass(frozen=True, eq=False, repr=False, kw_only=True)
+class SineTestResult(ResultMixin):
+    """Outcome of :func:`sine_test`; every array is frequency-first (a frozen dataclass).
 
     Attributes
     ----------
@@ -250,34 +200,44 @@ class SineTestResult:
         :data:`~dynmass.vibtest.capability.RATINGS`).
     """
 
-    def __init__(self, **kw: Any) -> None:
-        self.freq: np.ndarray = kw["freq"]
-        self.reference: np.ndarray = kw["reference"]
-        self.level: np.ndarray = kw["level"]
-        self.notch_factor: np.ndarray = kw["notch_factor"]
-        self.control_accel: np.ndarray = kw["control_accel"]
-        self.control_value: np.ndarray = kw["control_value"]
-        self.control_names: tuple[str, ...] = tuple(kw["control_names"])
-        self.strategy: str = kw["strategy"]
-        self.weights: np.ndarray | None = kw.get("weights")
-        self.interface: tuple[DOF, ...] = tuple(kw["interface"])
-        self.interface_accel: np.ndarray = kw["interface_accel"]
-        self.interface_force: np.ndarray = kw["interface_force"]
-        self.drive: DOF = tuple(kw["drive"])  # type: ignore[assignment]
-        self.drive_force: np.ndarray = kw["drive_force"]
-        self.recovered: np.ndarray = kw["recovered"]
-        self.recovered_labels: tuple[DOF, ...] = tuple(kw["recovered_labels"])
-        self.shaker_accel: np.ndarray = kw["shaker_accel"]
-        self.shaker_labels: tuple[DOF, ...] = tuple(kw["shaker_labels"])
-        self.body: int | None = kw.get("body")
-        self.armature_relative: np.ndarray | None = kw.get("armature_relative")
-        self.limit_names: tuple[str, ...] = tuple(kw.get("limit_names", ()))
-        self.limit_kinds: tuple[str, ...] = tuple(kw.get("limit_kinds", ()))
-        self.limit_values: np.ndarray = kw.get("limit_values", np.zeros((self.freq.size, 0)))
-        self.limiting: np.ndarray = kw["limiting"]
-        self.notches: list[Notch] = list(kw.get("notches", []))
-        self.warnings: list[str] = list(kw.get("warnings", []))
-        self.ratings: dict[str, float] = dict(kw.get("ratings", {}))
+    freq: np.ndarray
+    reference: np.ndarray
+    level: np.ndarray
+    notch_factor: np.ndarray
+    control_accel: np.ndarray
+    control_value: np.ndarray
+    control_names: tuple[str, ...]
+    strategy: str
+    interface: tuple[DOF, ...]
+    interface_accel: np.ndarray
+    interface_force: np.ndarray
+    drive: DOF
+    drive_force: np.ndarray
+    recovered: np.ndarray
+    recovered_labels: tuple[DOF, ...]
+    shaker_accel: np.ndarray
+    shaker_labels: tuple[DOF, ...]
+    limiting: np.ndarray
+    weights: np.ndarray | None = None
+    body: int | None = None
+    armature_relative: np.ndarray | None = None
+    limit_names: tuple[str, ...] = ()
+    limit_kinds: tuple[str, ...] = ()
+    limit_values: np.ndarray = None  # type: ignore[assignment]  # default: no limit, (n_f, 0)
+    notches: list[Notch] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    ratings: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        put = object.__setattr__  # frozen: the labels normalised once, here
+        for name in ("control_names", "interface", "drive", "recovered_labels", "shaker_labels", "limit_names",
+                     "limit_kinds"):
+            put(self, name, tuple(getattr(self, name)))
+        if self.limit_values is None:
+            put(self, "limit_values", np.zeros((np.size(self.freq), 0)))
+        put(self, "notches", list(self.notches))
+        put(self, "warnings", list(self.warnings))
+        put(self, "ratings", dict(self.ratings))
 
     # ------------------------------------------------------------ accessors
     @property
@@ -636,56 +596,10 @@ class SineTestResult:
         }
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
-    def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
-        """Write to a netCDF-4 file (engine h5netcdf), atomically (temporary file + rename).
-
-        Complex arrays are stored as two real variables ``<name>__re`` and
-        ``<name>__im`` (plain netCDF-4, readable by any netCDF tool);
-        :meth:`from_netcdf` restores them.
-        """
-        path = Path(path)
-        ds = self.to_xarray()
-        for name in [str(n) for n in ds.data_vars]:
-            v = ds[name]
-            if np.iscomplexobj(v.values):
-                attrs = dict(v.attrs, complex_part="real")
-                ds[f"{name}__re"] = v.copy(data=v.values.real).assign_attrs(attrs)
-                ds[f"{name}__im"] = v.copy(data=v.values.imag).assign_attrs(dict(attrs, complex_part="imag"))
-                ds = ds.drop_vars(name)
-        ds.attrs["complex_split"] = "__re/__im"
-        from ..io._common import provenance
-
-        ds.attrs.update(provenance(content="dynmass.SineTestResult"))
-        with atomic_path(path) as tmp:
-            ds.to_netcdf(tmp, engine="h5netcdf")
-        return path
-
-    @staticmethod
-    def open_dataset(path: str | os.PathLike[str]) -> xarray.Dataset:
-        """Read a file written by :meth:`to_netcdf` as an xarray Dataset with complex variables."""
-        import xarray as xr
-
-        try:
-            with xr.open_dataset(path, engine="h5netcdf") as raw:
-                ds = raw.load()
-        except (OSError, ValueError) as err:
-            raise FileFormatError(f"path: cannot read {os.fspath(path)!r} as netCDF ({err})") from None
-        if ds.attrs.get("kind") != "dynmass.SineTestResult":
-            raise FileFormatError(f"path: {os.fspath(path)!r} does not hold a dynmass sine-test result")
-        for name in [n for n in ds.data_vars if str(n).endswith("__re")]:
-            base = str(name)[:-4]
-            im = f"{base}__im"
-            if im not in ds:
-                raise FileFormatError(f"path: variable {im!r} is missing (the imaginary part of {base!r})")
-            attrs = {k: v for k, v in ds[name].attrs.items() if k != "complex_part"}
-            ds[base] = (ds[name] + 1j * ds[im]).assign_attrs(attrs)
-            ds = ds.drop_vars([name, im])
-        return ds
-
     @classmethod
     def from_netcdf(cls, path: str | os.PathLike[str]) -> SineTestResult:
-        """Inverse of :meth:`to_netcdf`."""
-        ds = cls.open_dataset(path)
+        """Inverse of :meth:`to_netcdf` (also reads the older files that split complex arrays into ``__re``/``__im``)."""
+        ds = read_result(path, "SineTestResult", legacy="dynmass.SineTestResult")
 
         def labels(name: str) -> list[DOF]:
             return list(zip(ds[f"{name}_node"].values.tolist(), ds[f"{name}_component"].values.tolist()))

@@ -39,6 +39,7 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -189,11 +190,10 @@ def sine_test(
     drive_full = (ref / cv.value) * cv.phase  # (n_f,) drive force at the full reference level
     lim_vals = lims.values(f)
     factor, limiting, notches = notch(lim_vals, lims.responses(unit) * drive_full[:, None], f, lims.names, lims.kinds)
-    result = _assemble(unit, ctrl, cv, ref, drive_full * factor, factor, body)
-    result.limit_names, result.limit_kinds = tuple(lims.names), tuple(lims.kinds)
-    result.limit_values, result.limiting, result.notches = lim_vals, limiting, notches
-    result.ratings = ratings
-    result.warnings = _capability(result, ratings)
+    result = _assemble(unit, ctrl, cv, ref, drive_full * factor, factor, body, limit_names=tuple(lims.names),
+                       limit_kinds=tuple(lims.kinds), limit_values=lim_vals, limiting=limiting, notches=notches,
+                       ratings=ratings)
+    result = dataclasses.replace(result, warnings=_capability(result, ratings))
     if result.warnings:
         warnings.warn("; ".join(result.warnings), CapabilityWarning, stacklevel=2)
     return result
@@ -205,8 +205,12 @@ def _sine_peak(mem: MemoryEstimate) -> int:
 
 
 def _assemble(unit: UnitDrive, ctrl: ControlChannels, cv: ControlValue, ref: np.ndarray, dforce: np.ndarray,
-              factor: np.ndarray, body: int | None) -> SineTestResult:
-    """The responses of the unit-drive solution scaled by the drive force ``dforce`` of each line."""
+              factor: np.ndarray, body: int | None, **limits: Any) -> SineTestResult:
+    """The responses of the unit-drive solution scaled by the drive force ``dforce`` of each line.
+
+    ``limits``: the notching outcome (``limit_names``, ``limit_kinds``, ``limit_values``,
+    ``limiting``, ``notches``) and the ``ratings``.
+    """
     d = dforce[:, None]
     return SineTestResult(
         freq=unit.freq, reference=ref, level=ref * factor, notch_factor=factor,
@@ -216,5 +220,5 @@ def _assemble(unit: UnitDrive, ctrl: ControlChannels, cv: ControlValue, ref: np.
         recovered=unit.recovered * d, recovered_labels=unit.recovered_labels,
         shaker_accel=unit.shaker_accel * d, shaker_labels=unit.shaker_labels, body=None if body is None else int(body),
         armature_relative=None if unit.armature_relative is None else unit.armature_relative * d,
-        limiting=np.full(unit.freq.size, -1),
+        **limits,
     )

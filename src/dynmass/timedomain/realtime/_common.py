@@ -8,21 +8,15 @@ import re
 import secrets
 import socket
 import time
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from ..._atomic import atomic_path
 from ...errors import InputTypeError, PhysicsError
 from .. import protocol as P
 from ..controller import SineController
 from ..plant import Label, Plant
 from ..shaker import Shaker, coupled_state_space
-
-if TYPE_CHECKING:  # pragma: no cover
-    import xarray
-
 
 clock = time.perf_counter
 
@@ -233,12 +227,6 @@ def _clean_attrs(attrs: dict[str, Any]) -> dict[str, Any]:
             continue
         out[key] = v
     return out
-
-
-def _atomic_netcdf(ds: xarray.Dataset, path: str | os.PathLike[str]) -> Path:
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="h5netcdf")
-    return Path(path)
 
 
 class _Chunked:

@@ -3,24 +3,23 @@
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ...io._results import ResultMixin
 from .. import protocol as P
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray
 
-from ._common import DEFAULT_MISS_BUDGET, EXIT_CODES, _atomic_netcdf, _clean_attrs, latency_stats
+from ._common import DEFAULT_MISS_BUDGET, EXIT_CODES, _clean_attrs, latency_stats
 
 
 # ------------------------------------------------------------------------ result
 @dataclass
-class HilResult:
+class HilResult(ResultMixin):
     """Log and report of one :class:`HilServer` run (one row per block played).
 
     Times are seconds from ``t0`` (the deadline of tick 0) on the server's monotonic clock,
@@ -229,14 +228,9 @@ class HilResult:
             attrs=attrs,
         )
 
-    def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
-        """Write :meth:`to_xarray` to a netCDF-4 file (h5netcdf) atomically (temporary file + rename)."""
-        return _atomic_netcdf(self.to_xarray(), path)
-
-
 
 @dataclass
-class ControllerResult:
+class ControllerResult(ResultMixin):
     """What :class:`HilController` saw and did, per block.
 
     Attributes
@@ -325,8 +319,3 @@ class ControllerResult:
                                  **{f"server_bye_{k}": v for k, v in self.server_bye.items()
                                     if isinstance(v, int | float | str)}}
         return xr.Dataset(data, coords={"block": np.arange(self.n_blocks)}, attrs=_clean_attrs(attrs))
-
-    def to_netcdf(self, path: str | os.PathLike[str]) -> Path:
-        """Write :meth:`to_xarray` atomically (h5netcdf)."""
-        return _atomic_netcdf(self.to_xarray(), path)
-
