@@ -83,6 +83,7 @@ _LAZY: dict[str, str] = {
     "Accelerometer": "dynmass.sinetest",
     "CapabilityWarning": "dynmass.sinetest",
     "SineTestResult": "dynmass.sinetest",
+    "PlotResult": "dynmass._plotting",
     "sine_test": "dynmass.sinetest",
     "sine_test_eq32": "dynmass.sinetest",
     # random vibration
@@ -173,6 +174,7 @@ if TYPE_CHECKING:  # the static view of the same names (mypy, IDEs)
         timedomain,
         vibtest,
     )
+    from ._plotting import PlotResult
     from .asd import RandomProfile, standard_level
     from .coupling import CombinedModes, ForceTransmissibility, combine_modes, couple, interface_forces, lmfbs, uncouple
     from .dofs import as_dofs, dofs, format_dof

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ._plotting import PlotResult, new_axes
 from ._validate import as_array
 from .errors import FrequencyGridError, InputTypeError, LabelError, PhysicsError
 from .profile import check_band, check_breakpoints, loglog
@@ -297,12 +298,9 @@ class RandomProfile:
                 fs = np.sort(np.r_[fs, x])
         return fs
 
-    def plot(self, ax: Any = None, n: int = 400, in_g2: bool | None = None, **kwargs: Any) -> Any:
-        """Log-log plot of the profile; returns the axes."""
-        import matplotlib.pyplot as plt
-
-        if ax is None:
-            _, ax = plt.subplots(figsize=(7, 4))
+    def plot(self, ax: Any = None, n: int = 400, in_g2: bool | None = None, **kwargs: Any) -> PlotResult:
+        """Log-log plot of the profile, a :class:`~dynmass.PlotResult` (figure and axes ``"asd"``); ``ax``: draw into it."""
+        fig, (ax,) = new_axes(ax, figsize=(7, 4))
         f = np.geomspace(self.fmin, self.fmax, n)
         g_units = (self.units == "(m/s^2)^2/Hz") if in_g2 is None else in_g2
         y = self(f) / G**2 if g_units else self(f)
@@ -310,7 +308,7 @@ class RandomProfile:
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("ASD [g^2/Hz]" if g_units else f"ASD [{self.units}]")
         ax.grid(True, which="both", alpha=0.3)
-        return ax
+        return PlotResult.of({"asd": fig}, {"asd": ax})
 
 
 # ------------------------------------------------------------------ tables

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
+from ._plotting import PlotResult, new_axes
 from ._validate import as_array, as_freq, solve_lines
 from .dofs import DOF, as_dofs, format_dof, index_of
 from .errors import FrequencyGridError, InputTypeError, LabelError, PhysicsError, ShapeError
@@ -245,7 +246,7 @@ class FRF:
         inp = list(zip(da["inp_node"].values.tolist(), da["inp_component"].values.tolist()))
         return cls(da["freq"].values, da.transpose("freq", "out", "inp").values, out, inp)
 
-    def plot(self, pairs: Sequence[tuple[DOF, DOF]] | None = None, ax: Any = None, label: str | None = None) -> Any:
+    def plot(self, pairs: Sequence[tuple[DOF, DOF]] | None = None, ax: Any = None, label: str | None = None) -> PlotResult:
         """Magnitude (log-log) and phase (deg) against Hz.
 
         Parameters
@@ -257,20 +258,16 @@ class FRF:
 
         Returns
         -------
-        (figure, (ax_mag, ax_phase))
+        PlotResult
+            Figure ``"frf"``, axes ``"frf/magnitude"`` and ``"frf/phase"``, the lines by
+            ``"frf/magnitude/<label>"``.
         """
-        import matplotlib.pyplot as plt
-
         if pairs is None:
             if len(self.out) == len(self.inp):
                 pairs = list(zip(self.out, self.inp))
             else:
                 pairs = [(o, i) for o in self.out for i in self.inp][:12]
-        if ax is None:
-            fig, (am, ap) = plt.subplots(2, 1, sharex=True, figsize=(8, 6), height_ratios=(2, 1))
-        else:
-            am, ap = ax
-            fig = am.figure
+        fig, (am, ap) = new_axes(ax, 2, nrows=2, sharex=True, figsize=(8, 6), height_ratios=(2, 1))
         f = self.freq
         for o, i in pairs:
             y = self[o, i]
@@ -285,7 +282,7 @@ class FRF:
         ap.grid(True, which="both", alpha=0.3)
         if len(pairs) <= 12:
             am.legend(fontsize="small")
-        return fig, (am, ap)
+        return PlotResult.of({"frf": fig}, {"frf/magnitude": am, "frf/phase": ap})
 
 
 class DynamicMass(FRF):

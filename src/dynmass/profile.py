@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ._plotting import PlotResult, new_axes
 from ._validate import as_array, check_increasing
 from .errors import FrequencyGridError, PhysicsError, ShapeError
 from .units import G
@@ -331,12 +332,9 @@ class SineProfile:
         assert r is not None
         return float(60.0 * np.log2(self.fmax / self.fmin) / r)
 
-    def plot(self, ax: Any = None, n: int = 400, in_g: bool | None = None, **kwargs: Any) -> Any:
-        """Log-log plot of the profile; returns the axes."""
-        import matplotlib.pyplot as plt
-
-        if ax is None:
-            _, ax = plt.subplots(figsize=(7, 4))
+    def plot(self, ax: Any = None, n: int = 400, in_g: bool | None = None, **kwargs: Any) -> PlotResult:
+        """Log-log plot of the profile, a :class:`~dynmass.PlotResult` (figure and axes ``"profile"``); ``ax``: draw into it."""
+        fig, (ax,) = new_axes(ax, figsize=(7, 4))
         f = np.geomspace(self.fmin, self.fmax, n)
         g_units = (self.units == "m/s^2") if in_g is None else in_g
         y = self(f) / G if g_units else self(f)
@@ -344,4 +342,4 @@ class SineProfile:
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("level [g]" if g_units else f"level [{self.units}]")
         ax.grid(True, which="both", alpha=0.3)
-        return ax
+        return PlotResult.of({"profile": fig}, {"profile": ax})

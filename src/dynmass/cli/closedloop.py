@@ -39,7 +39,7 @@ def register(app: typer.Typer) -> None:
         res = td.simulate(plant, shaker, ctrl, fs, progress=progress, decimate=decimate)
         out.mkdir(parents=True, exist_ok=True)
         nc = res.to_netcdf(out / "closed_loop.nc")
-        fig = res.plot(channels=["Fz", "My"])
+        fig = res.plot(channels=["Fz", "My"]).figure
         fig.savefig(out / "closed_loop.png", dpi=110)
         rows = "".join(f"<tr><td>{k}</td><td>{v:.4g}</td></tr>" for k, v in res.metrics.items())
         write_html_report(

@@ -66,7 +66,9 @@ def run_flight(
     import xarray as xr
 
     import dynmass as dm
-    from dynmass.report import atomic_write_bytes, figure_to_html, table_html, write_html_report
+    from dynmass.io._common import provenance
+    from dynmass.io.netcdf import write_dataset
+    from dynmass.report import figure_to_html, table_html, write_html_report
 
     lv = dm.examples
     rec = lv.shutdown_record(noise=noise, seed=seed)
@@ -80,8 +82,8 @@ def run_flight(
     step("direct simulation of the truth")
     id_rows, pk_rows = error_tables(rec, est, pred, band)
     step("report")
-    fig56, _ = est.plot(component=2)
-    fig_pred, _ = pred.plot()
+    fig56 = est.plot(component=2).figure
+    fig_pred = pred.plot().figure
     fig_gcv, ax = plt.subplots(figsize=(6, 3.5))
     if est.gcv is not None:
         ax.loglog(*est.gcv)
@@ -113,7 +115,8 @@ def run_flight(
         plt.close(fig)
     ds = xr.merge([est.to_xarray().rename({"force": "identified_force"}),
                    pred.to_xarray().rename({"srs": "recovered_srs"})], compat="override", combine_attrs="drop")
-    nc = atomic_write_bytes(out / "results.nc", bytes(ds.to_netcdf(engine="h5netcdf", invalid_netcdf=True)))
+    ds.attrs.update(provenance(dynmass_kind="FlightDemo"))
+    nc = write_dataset(ds, out / "results.nc")
     return rec, est, pred, report, nc, (id_rows, pk_rows)
 
 

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._plotting import PlotResult, new_axes
 from .analysis import (
     _constant_value,
     _meta,
@@ -28,14 +29,14 @@ if TYPE_CHECKING:  # pragma: no cover
 
 # ============================================================================ plots and report
 def plot_envelope(ds: xarray.Dataset, metric: str, x: str | None = None, q: Sequence[float] = (50, 95, 99),
-                  ax: Any = None, logy: bool = False, logx: bool | None = None) -> tuple[Any, Any]:
+                  ax: Any = None, logy: bool = False, logx: bool | None = None) -> PlotResult:
     """Percentile envelope of a metric against ``x`` (a metric dim or a grid parameter).
 
     Draws P50/P95/P99 (or ``q``) lines and the min-max band over the other study
     dims (the largest over any remaining metric dims).  ``logx`` defaults to a log axis
-    when ``x`` is positive and spans more than a decade.  Returns ``(figure, axes)``.
+    when ``x`` is positive and spans more than a decade.  Returns a :class:`~dynmass.PlotResult`
+    (figure and axes ``"envelope"``).
     """
-    import matplotlib.pyplot as plt
 
     name = _metric_names(ds, metric)[0]
     da = ds[name]
@@ -57,10 +58,7 @@ def plot_envelope(ds: xarray.Dataset, metric: str, x: str | None = None, q: Sequ
     s = summary(ds, name, q, red)[name]
     if others:  # worst over the remaining metric dims (e.g. components)
         s = s.max(others)
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
-    else:
-        fig = ax.figure
+    fig, (ax,) = new_axes(ax, figsize=(8, 4.5), layout="constrained")
     xv = s[x].values if x in s.coords else np.arange(s.sizes[x])
     ax.fill_between(xv, s.sel(stat="min").values, s.sel(stat="max").values, color="0.85", label="min-max")
     styles = ["-", "--", ":", "-."]
@@ -78,7 +76,7 @@ def plot_envelope(ds: xarray.Dataset, metric: str, x: str | None = None, q: Sequ
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax.set_title(f"{name}: envelope over {', '.join(red)}")
-    return fig, ax
+    return PlotResult.of({"envelope": fig}, {"envelope": ax})
 
 
 def _histogram_groups(ds: xarray.Dataset, y: xarray.DataArray, by: str | None,
@@ -101,7 +99,7 @@ def _histogram_groups(ds: xarray.Dataset, y: xarray.DataArray, by: str | None,
 
 
 def plot_histogram(ds: xarray.Dataset, metric: str, bins: int = 30, q: Sequence[float] = (50, 95, 99),
-                   ax: Any = None, by: str | None = None) -> tuple[Any, Any]:
+                   ax: Any = None, by: str | None = None) -> PlotResult:
     """Histogram of a scalar metric over the finished cases, with percentile lines.
 
     A study with grid parameters pools different populations: the histogram is drawn
@@ -109,15 +107,11 @@ def plot_histogram(ds: xarray.Dataset, metric: str, bins: int = 30, q: Sequence[
     levels), each with its own percentiles, so no percentile falls between two levels.
     A (numerically) constant metric is drawn as one bar and said to be constant.
     """
-    import matplotlib.pyplot as plt
 
     name = _metric_names(ds, metric)[0]
     y = _numeric(ds[name], ds["status"])
     by, groups = _histogram_groups(ds, y, by)
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
-    else:
-        fig = ax.figure
+    fig, (ax,) = new_axes(ax, figsize=(7, 4), layout="constrained")
     allv = np.concatenate([v for _, v in groups])
     const = _constant_value(allv)
     n_nan = _nan_counts(ds, name)[0]
@@ -143,12 +137,11 @@ def plot_histogram(ds: xarray.Dataset, metric: str, bins: int = 30, q: Sequence[
     ax.set_ylabel("cases")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize="small")
-    return fig, ax
+    return PlotResult.of({"histogram": fig}, {"histogram": ax})
 
 
-def plot_scatter(ds: xarray.Dataset, metric: str, parameter: str, ax: Any = None) -> tuple[Any, Any]:
+def plot_scatter(ds: xarray.Dataset, metric: str, parameter: str, ax: Any = None) -> PlotResult:
     """A scalar metric against one parameter, every finished case a dot."""
-    import matplotlib.pyplot as plt
 
     name = _metric_names(ds, metric)[0]
     pn, cols = _parameter_columns(ds)
@@ -159,20 +152,16 @@ def plot_scatter(ds: xarray.Dataset, metric: str, parameter: str, ax: Any = None
     if y.ndim != len(sample_dims(ds)):
         raise StudyError(f"metric: {name!r} is not a scalar per case")
     yv = y.transpose(*sample_dims(ds)).values.ravel()
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
-    else:
-        fig = ax.figure
+    fig, (ax,) = new_axes(ax, figsize=(6, 4), layout="constrained")
     ax.plot(xv, yv, ".", alpha=0.6)
     ax.set_xlabel(parameter)
     ax.set_ylabel(name)
     ax.grid(True, alpha=0.3)
-    return fig, ax
+    return PlotResult.of({"scatter": fig}, {"scatter": ax})
 
 
-def plot_sensitivity(ds: xarray.Dataset, metrics: Any = None, method: str | None = None, ax: Any = None) -> tuple[Any, Any]:
+def plot_sensitivity(ds: xarray.Dataset, metrics: Any = None, method: str | None = None, ax: Any = None) -> PlotResult:
     """Heat map of :func:`sensitivity` (scalar metrics x parameters), values annotated."""
-    import matplotlib.pyplot as plt
 
     sens = sensitivity(ds, metrics, method)
     names = [m for m in sens.data_vars if sens[m].ndim == 1]
@@ -180,10 +169,7 @@ def plot_sensitivity(ds: xarray.Dataset, metrics: Any = None, method: str | None
         raise StudyError("metrics: no scalar metric to show")
     mat = np.array([sens[m].values for m in names])
     params = [str(p) for p in sens["parameter"].values]
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(3.0 + 1.1 * len(params), 1.0 + 0.5 * len(names)), layout="constrained")
-    else:
-        fig = ax.figure
+    fig, (ax,) = new_axes(ax, figsize=(3.0 + 1.1 * len(params), 1.0 + 0.5 * len(names)), layout="constrained")
     lim = 1.0
     im = ax.imshow(mat, cmap="RdBu_r" if sens.attrs["method"] != "variance" else "viridis",
                    vmin=-lim if sens.attrs["method"] != "variance" else 0, vmax=lim, aspect="auto")
@@ -194,7 +180,7 @@ def plot_sensitivity(ds: xarray.Dataset, metrics: Any = None, method: str | None
             ax.text(j, i, "-" if not np.isfinite(mat[i, j]) else f"{mat[i, j]:.2f}", ha="center", va="center", fontsize=8)
     fig.colorbar(im, ax=ax, label=sens.attrs["method"])
     ax.set_title(f"sensitivity ({sens.attrs['method']})")
-    return fig, ax
+    return PlotResult.of({"sensitivity": fig}, {"sensitivity": ax})
 
 
 def _summary_rows(ds: xarray.Dataset) -> tuple[list[str], list[list[str]]]:
@@ -246,17 +232,17 @@ def write_report(ds: xarray.Dataset, path: str | os.PathLike[str], title: str | 
     for m, mm in meta.get("metrics_meta", {}).items():
         try:
             if mm["dims"]:
-                fig, _ = plot_envelope(ds, m)
+                fig = plot_envelope(ds, m).figure
             elif meta["random"]:
-                fig, _ = plot_histogram(ds, m)
+                fig = plot_histogram(ds, m).figure
             else:
-                fig, _ = plot_envelope(ds, m)
+                fig = plot_envelope(ds, m).figure
         except StudyError:
             continue
         sections.append((m, figure_to_html(fig, m)))
         plt.close(fig)
     try:
-        fig, _ = plot_sensitivity(ds)
+        fig = plot_sensitivity(ds).figure
         sections.append(("Sensitivity", figure_to_html(fig, "sensitivity")))
         plt.close(fig)
     except (StudyError, ValueError):

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .._plotting import PlotResult
 from .._validate import as_array
 from ..dofs import as_dofs, index_of
 from ..errors import InputTypeError, LabelError, PhysicsError, ShapeError
@@ -268,8 +269,8 @@ class ModeFit:
 
         return write_modal_model(path, self.to_modal_model(**kw), nodes=nodes, title="dynmass fit_modes")
 
-    def plot_stabilization(self, ax: Any = None) -> Any:
-        """Stabilisation diagram over the FRF sum; returns the axes."""
+    def plot_stabilization(self, ax: Any = None) -> PlotResult:
+        """Stabilisation diagram over the FRF sum, a :class:`~dynmass.PlotResult` (axes ``"stabilization"``)."""
         from .plots import stabilization_plot
 
         return stabilization_plot(self, ax)

@@ -6,6 +6,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._plotting import PlotResult, new_axes
+
 if TYPE_CHECKING:  # pragma: no cover
     from .modefit import ModeFit
 
@@ -19,12 +21,13 @@ _MARKS = (  # status code -> (marker, colour, label)
 )
 
 
-def stabilization_plot(fit: ModeFit, ax: Any = None) -> Any:
-    """Poles of every model order (marks by stability) over the FRF sum ``sum |H|``."""
-    import matplotlib.pyplot as plt
+def stabilization_plot(fit: ModeFit, ax: Any = None) -> PlotResult:
+    """Poles of every model order (marks by stability) over the FRF sum ``sum |H|``.
 
-    if ax is None:
-        _, ax = plt.subplots(figsize=(9, 5))
+    A :class:`~dynmass.PlotResult`: figure and axes ``"stabilization"`` (its twin, the FRF
+    sum, ``"stabilization/frf_sum"``); ``ax``: draw into this axes.
+    """
+    fig, (ax,) = new_axes(ax, figsize=(9, 5))
     for code, (marker, colour, label) in enumerate(_MARKS):
         x = [p.freq[s == code] for p, s in zip(fit.poles, fit.status)]
         y = [np.full(xi.size, p.order) for xi, p in zip(x, fit.poles)]
@@ -41,28 +44,29 @@ def stabilization_plot(fit: ModeFit, ax: Any = None) -> Any:
     ax2.set_ylabel(f"FRF sum $\\Sigma|H|$ {_UNITS[fit.quantity]}")
     ax.set_title(f"stabilisation diagram: {fit.n_modes} poles selected")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=5, fontsize=7, frameon=False)
-    return ax
+    return PlotResult.of({"stabilization": fig}, {"stabilization": ax, "stabilization/frf_sum": ax2})
 
 
 def matrix_plot(matrix: Any, ax: Any = None, *, labels: tuple[Any, Any] = (None, None), title: str = "MAC",
-                thresholds: tuple[float, float] | None = (0.9, 0.1)) -> Any:
+                thresholds: tuple[float, float] | None = (0.9, 0.1)) -> PlotResult:
     """Colour map of a correlation matrix (MAC, cross-orthogonality) with its values.
 
     ``thresholds = (diag, off)``: diagonal terms below ``diag`` and off-diagonal terms
     above ``off`` are outlined in red (Akers & Sills: 0.95 / 0.05 strict, 0.90 / 0.10).
+    Returns a :class:`~dynmass.PlotResult` (figure and axes ``"matrix"``); ``ax``: draw
+    into this axes.
 
     Examples
     --------
     >>> import numpy as np, dynmass as dm
-    >>> ax = dm.matrix_plot(np.array([[0.99, 0.2], [0.01, 0.97]]))
+    >>> ax = dm.matrix_plot(np.array([[0.99, 0.2], [0.01, 0.97]])).ax
     >>> len(ax.patches)   # the 0.2 off-diagonal term is outlined
     1
     """
     import matplotlib.pyplot as plt
 
     m = np.abs(np.asarray(matrix, float))
-    if ax is None:
-        _, ax = plt.subplots(figsize=(1.0 + 0.45 * m.shape[1], 1.0 + 0.45 * m.shape[0]))
+    fig, (ax,) = new_axes(ax, figsize=(1.0 + 0.45 * m.shape[1], 1.0 + 0.45 * m.shape[0]))
     im = ax.imshow(m, vmin=0.0, vmax=1.0, cmap="viridis")
     plt.colorbar(im, ax=ax, fraction=0.046)
     for (i, j), v in np.ndenumerate(m):
@@ -78,4 +82,4 @@ def matrix_plot(matrix: Any, ax: Any = None, *, labels: tuple[Any, Any] = (None,
     ax.set_ylabel("test mode")
     lim = "" if thresholds is None else f" (red: diag < {thresholds[0]:g}, off-diag > {thresholds[1]:g})"
     ax.set_title(title + lim, fontsize=9)
-    return ax
+    return PlotResult.of({"matrix": fig}, {"matrix": ax})

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .._plotting import PlotResult
 from ..errors import FileFormatError
 from ..report import atomic_write_bytes, figure_to_html
 
@@ -100,14 +101,10 @@ def _open(ref: Any, base: Path, role: str, types: tuple[type, ...]) -> Any:
     return obj
 
 
-def _save_figures(figs: Any, out: Path, prefix: str, write_png: bool) -> tuple[list[Path], list[tuple[str, str]]]:
+def _save_figures(figs: PlotResult, out: Path, prefix: str, write_png: bool) -> tuple[list[Path], list[tuple[str, str]]]:
     import matplotlib.pyplot as plt
 
-    single = None
-    if isinstance(figs, tuple) and figs and hasattr(figs[0], "savefig"):
-        single = figs[0]
-    elif hasattr(figs, "savefig"):
-        single = figs
+    single = figs.figure if len(figs) == 1 else None  # a PlotResult; one figure is saved as <prefix>.png
     named = {prefix: single} if single is not None else dict(figs)
     files, html_parts = [], []
     for name, fig in named.items():
@@ -119,17 +116,5 @@ def _save_figures(figs: Any, out: Path, prefix: str, write_png: bool) -> tuple[l
         html_parts.append((name, figure_to_html(fig, name)))
         plt.close(fig)
     return files, html_parts
-
-
-
-
-def _to_netcdf(obj: Any, path: Path) -> Path:
-    from ..io.netcdf import write_dataset
-
-    if hasattr(obj, "to_netcdf"):
-        return Path(obj.to_netcdf(path) or path)
-    if hasattr(obj, "to_xarray"):
-        return write_dataset(obj.to_xarray(), path)
-    raise FileFormatError(f"output: cannot save a {type(obj).__name__} (no to_netcdf / to_xarray)")
 
 

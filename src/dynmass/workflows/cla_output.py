@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._plotting import PlotResult
 from ..report import table_html
 from ..units import G
 from ._common import Progress, RunResult, _save_figures
@@ -41,7 +42,7 @@ def eqsine_dataset(chain: CLAChain) -> xarray.Dataset:
     return ds
 
 
-def _plot(chain: CLAChain) -> Any:
+def _plot(chain: CLAChain) -> PlotResult:
     """One figure: equivalent sine per event (the chosen axis), the test level, the notched level;
     below, the test's interface loads over their CLA limits."""
     import matplotlib.pyplot as plt
@@ -68,7 +69,7 @@ def _plot(chain: CLAChain) -> Any:
     bot.legend(fontsize=7, ncol=3)
     bot.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    return fig
+    return PlotResult.of({"cla_summary": fig}, {"cla_summary/sine": top, "cla_summary/loads": bot})
 
 
 def _summary(chain: CLAChain) -> str:

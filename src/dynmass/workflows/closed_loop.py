@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..io.models import describe_model
-from ._common import Progress, RunResult, _given, _need, _open, _save_figures, _to_netcdf
+from ._common import Progress, RunResult, _given, _need, _open, _save_figures
 from .schema import ClosedLoopStudy, parse_dofs
 
 
@@ -82,7 +82,7 @@ def _run_closed_loop(study: ClosedLoopStudy, out: Path, prog: Progress) -> RunRe
                   (f"specimen ({m.specimen.label()})", describe_model(specimen, max_modes=20)),
                   ("plant", repr(plant)), ("electrics", repr(electrics)), ("controller", repr(ctrl))]
     prog("writing the results", 0.7)
-    run.files.append(_to_netcdf(res, study.output.paths(out)["results"]))
+    run.files.append(res.to_netcdf(study.output.paths(out)["results"]))
     run.summary = repr(res) + "\n\n" + "\n".join(f"{k}: {v:.6g}" for k, v in res.metrics.items())
     if study.output.csv:
         from ..io.csv import write_table

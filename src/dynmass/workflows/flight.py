@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import FileFormatError
 from ..io.models import describe_model
-from ._common import Progress, RunResult, _need, _open, _save_figures, _to_netcdf
+from ._common import Progress, RunResult, _need, _open, _save_figures
 from .schema import CLAStudy, FlightStudy, parse_dofs
 
 
@@ -67,7 +67,7 @@ def _run_flight(study: FlightStudy, out: Path, prog: Progress) -> RunResult:
         (f"composite ({study.models.composite.label()})", describe_model(composite, max_modes=20)),
     ]
     prog("writing the identified forces", 0.5)
-    run.files.append(_to_netcdf(ident, study.output.paths(out)["results"]))
+    run.files.append(ident.to_netcdf(study.output.paths(out)["results"]))
     summary = [repr(ident)]
     pred = None
     if study.models.old is not None and study.models.new is not None:
@@ -82,7 +82,7 @@ def _run_flight(study: FlightStudy, out: Path, prog: Progress) -> RunResult:
         prog("predicting the response of the new spacecraft", 0.6)
         pred = predict_response(ident, composite, force_dofs, iface, old, new, band=band, Q=fl.srs_q)
         stem = Path(study.output.results)
-        run.files.append(_to_netcdf(pred, study.output.paths(out)["results"].with_name(f"{stem.stem}_prediction{stem.suffix or '.nc'}")))
+        run.files.append(pred.to_netcdf(study.output.paths(out)["results"].with_name(f"{stem.stem}_prediction{stem.suffix or '.nc'}")))
         summary.append(repr(pred))
         run.models += [(f"old ({study.models.old.label()})", describe_model(old, max_modes=10)),
                        (f"new ({study.models.new.label()})", describe_model(new, max_modes=10))]
