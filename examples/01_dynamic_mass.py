@@ -44,7 +44,7 @@ def main() -> None:
         f"overturning moment per unit vertical base acceleration (S_Ry,z) peaks at {f[k]:.2f} Hz: "
         f"{abs(S[(1, 5), (1, 3)][k]):.0f} kg m -- the asymmetry of the tanks"
     )
-    fig, _ = S.plot(pairs=[((1, 1), (1, 1)), ((1, 3), (1, 3)), ((1, 5), (1, 5)), ((1, 5), (1, 3))])
+    fig = S.plot(pairs=[((1, 1), (1, 1)), ((1, 3), (1, 3)), ((1, 5), (1, 5)), ((1, 5), (1, 3))]).figure
     fig.suptitle("Dynamic mass of the example spacecraft at its base (Eq. 11)")
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "01_dynamic_mass.png"

@@ -82,7 +82,7 @@ def main() -> None:
           f"({test_time / el:.0f}x faster than real time)\n")
     print(study.table())
 
-    fig = study.plot()
+    fig = study.plot().figure
     p1 = args.out / "05_control_error.png"
     fig.savefig(p1, dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -116,7 +116,7 @@ def main() -> None:
     fig.savefig(p2, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
-    fig = base.plot(channels=["Fz", TANK])
+    fig = base.plot(channels=["Fz", TANK]).figure
     p3 = args.out / "05_baseline.png"
     fig.savefig(p3, dpi=110, bbox_inches="tight")
     plt.close(fig)

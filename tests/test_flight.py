@@ -168,8 +168,9 @@ def test_estimate_fields_and_invariants(est, rec):
     assert "tikhonov" in repr(est) and "6 forces" in repr(est)
     ds = est.to_xarray()
     assert ds["force"].shape == (n_t, 6) and ds.attrs["regularization"] == "tikhonov"
-    fig, axes = est.plot(component=2)
-    assert np.asarray(axes).shape == (2, 2)
+    drawn = est.plot(component=2)
+    fig = drawn.figure
+    assert len(drawn.axes) == 4  # 2 x 2
     matplotlib.pyplot.close(fig)
 
 
@@ -445,7 +446,7 @@ def test_predict_from_identified_force_against_direct_simulation(est, rec, mm):
     assert "PredictedResponse" in repr(p)
     ds = p.to_xarray()
     assert ds["interface_force"].shape == (rec.time.size, 6)
-    fig, _ = p.plot()
+    fig = p.plot().figure
     matplotlib.pyplot.close(fig)
 
 

@@ -274,7 +274,8 @@ def test_plot_returns_axes(sc_cb):
     import matplotlib
 
     matplotlib.use("Agg")
-    fig, (am, _ap) = sc_cb.dynamic_mass(F).plot()
+    drawn = sc_cb.dynamic_mass(F).plot()
+    fig, am = drawn.figure, drawn.axes["frf/magnitude"]
     assert am.get_xscale() == "log" and am.get_yscale() == "log"
     assert len(am.lines) == 6
     import matplotlib.pyplot as plt

@@ -509,9 +509,9 @@ def test_plots_and_report(tmp_path):
 
     st = Study(rich_case, {"b": [0, 1], "a": Uniform(0, 2), "x": Normal(0, 0.1)}, n_cases=30, seed=1)
     ds = st.run(scheduler="serial", store=None)
-    for fig, _ in (studies.plot_envelope(ds, "spec"), studies.plot_envelope(ds, "y", x="b"),
-                   studies.plot_histogram(ds, "y"), studies.plot_scatter(ds, "y", "a"),
-                   studies.plot_sensitivity(ds)):
+    for fig in (p.figure for p in (studies.plot_envelope(ds, "spec"), studies.plot_envelope(ds, "y", x="b"),
+                                   studies.plot_histogram(ds, "y"), studies.plot_scatter(ds, "y", "a"),
+                                   studies.plot_sensitivity(ds))):
         assert fig.axes
         plt.close(fig)
     with pytest.raises(StudyError, match="not a dimension"):
@@ -747,11 +747,13 @@ def test_report_of_a_constant_metric_and_histograms_per_grid_level(tmp_path):
     assert np.ptp(ds["held"].values) > 0  # not exactly constant
     html = studies.write_report(ds, tmp_path / "r.html").read_text()
     assert "constant = 8000" in html
-    fig, ax = studies.plot_histogram(ds, "held")
+    drawn = studies.plot_histogram(ds, "held")
+    fig, ax = drawn.figure, drawn.ax
     assert "constant = 8000" in ax.get_title()
     plt.close(fig)
     # the grid parameter b separates two populations: one histogram and its percentiles per level
-    fig, ax = studies.plot_histogram(ds, "y", q=(50,))
+    drawn = studies.plot_histogram(ds, "y", q=(50,))
+    fig, ax = drawn.figure, drawn.ax
     p50 = sorted(line.get_xdata()[0] for line in ax.get_lines())
     ref = sorted(np.percentile(ds["y"].sel(b=b).values, 50) for b in (1.0, 2.0))
     np.testing.assert_allclose(p50, ref, rtol=1e-12)

@@ -65,5 +65,5 @@ def test_matrix_plot_outlines_threshold_violations() -> None:
 
     matplotlib.use("Agg")
     m = np.array([[0.99, 0.2], [0.01, 0.85]])
-    ax = dm.matrix_plot(m, thresholds=dm.AKERS_SILLS["acceptable"])
+    ax = dm.matrix_plot(m, thresholds=dm.AKERS_SILLS["acceptable"]).ax
     assert len(ax.patches) == 2  # 0.2 off-diagonal and 0.85 diagonal

@@ -126,7 +126,7 @@ def test_plot_and_uff55_roundtrip(tmp_path) -> None:
     matplotlib.use("Agg")
     frf = era_accelerance(np.linspace(0.2, 20.0, 800))
     fit = fit_modes(frf, band=(0.5, 20.0), orders=12)
-    ax = fit.plot_stabilization()
+    ax = fit.plot_stabilization().ax
     assert ax.get_xlabel() == "frequency (Hz)" and "model order" in ax.get_ylabel()
     path = fit.write_uff(tmp_path / "modes.uff")
     back = dm.io.read_modal_model(path)

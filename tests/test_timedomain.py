@@ -601,7 +601,7 @@ def test_result_export_plot_and_repr(plant20, tmp_path):
         assert np.allclose(ds["estimate"].sel(channel="Fz").values, res.estimate("Fz"), equal_nan=True)
         assert ds.attrs["status"] == "completed"
     assert not list(tmp_path.glob(".*tmp"))
-    fig = res.plot(channels=["Fz"])
+    fig = res.plot(channels=["Fz"]).figure
     assert len(fig.axes) >= 4
     assert "TimeResult(" in repr(res) and "real time" in repr(res)
     assert res.metrics["realtime_ratio"] > 1.0
