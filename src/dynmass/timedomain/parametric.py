@@ -253,7 +253,7 @@ def run_cases(
             raise InputTypeError(f"cases: expected dm.timedomain.Case items, got {type(case).__name__}")
     if client is None and scheduler is None:
         results = [_run_case(plant, shaker, controller, fs, case, duration, progress, record, decimate) for case in cases]
-        return StudyResult(cases, results)
+        return StudyResult(list(cases), results)
     from ..studies.engine import dask_client
 
     with dask_client(client, None if scheduler == "local" else scheduler, workers) as cl:
@@ -261,7 +261,7 @@ def run_cases(
                          [fs] * len(cases), list(cases), [duration] * len(cases), [False] * len(cases),
                          [record] * len(cases), [decimate] * len(cases), pure=False)
         results = cl.gather(futures)
-    return StudyResult(cases, results)
+    return StudyResult(list(cases), list(results))
 
 
 def _run_case(plant: Plant, shaker: Shaker | None, controller: SineController, fs: float, case: Case,

@@ -596,13 +596,19 @@ class SineTestResult(ResultMixin):
         }
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
+    @staticmethod
+    def open_dataset(path: str | os.PathLike[str]) -> xarray.Dataset:
+        """The file written by :meth:`to_netcdf` as an xarray Dataset, complex variables kept
+        (:func:`dynmass.io.read_dataset`, which also joins the ``__re``/``__im`` pairs of older files)."""
+        return read_result(path, "SineTestResult", legacy="dynmass.SineTestResult")
+
     @classmethod
     def from_netcdf(cls, path: str | os.PathLike[str]) -> SineTestResult:
         """Inverse of :meth:`to_netcdf` (also reads the older files that split complex arrays into ``__re``/``__im``)."""
-        ds = read_result(path, "SineTestResult", legacy="dynmass.SineTestResult")
+        ds = cls.open_dataset(path)
 
-        def labels(name: str) -> list[DOF]:
-            return list(zip(ds[f"{name}_node"].values.tolist(), ds[f"{name}_component"].values.tolist()))
+        def labels(name: str) -> tuple[DOF, ...]:
+            return tuple(zip(ds[f"{name}_node"].values.tolist(), ds[f"{name}_component"].values.tolist()))
 
         a = ds.attrs
         rel = ds["armature_relative"].values if "armature_relative" in ds else None
@@ -610,14 +616,14 @@ class SineTestResult(ResultMixin):
         return cls(
             freq=ds["freq"].values, reference=ds["reference"].values, level=ds["level"].values,
             notch_factor=ds["notch_factor"].values, control_accel=ds["control_accel"].values,
-            control_value=ds["control_value"].values, control_names=[str(c) for c in ds["control"].values],
+            control_value=ds["control_value"].values, control_names=tuple(str(c) for c in ds["control"].values),
             strategy=a["strategy"], weights=None if w is None else np.array(w), interface=labels("interface"),
             interface_accel=ds["interface_accel"].values, interface_force=ds["interface_force"].values,
             drive=(int(a["drive_node"]), int(a["drive_component"])), drive_force=ds["drive_force"].values,
             recovered=ds["recovered"].values, recovered_labels=labels("output"),
             shaker_accel=ds["shaker_accel"].values, shaker_labels=labels("shaker"),
             body=None if int(a["body"]) < 0 else int(a["body"]), armature_relative=rel,
-            limit_names=[str(c) for c in ds["limit"].values], limit_kinds=[str(c) for c in ds["limit_kind"].values],
+            limit_names=tuple(str(c) for c in ds["limit"].values), limit_kinds=tuple(str(c) for c in ds["limit_kind"].values),
             limit_values=ds["limit_value"].values, limiting=ds["limiting"].values,
             notches=[Notch(**{**n, "channels": tuple(n["channels"])}) for n in json.loads(a["notches"])],
             warnings=json.loads(a["warnings"]), ratings=json.loads(a.get("ratings", "{}")),
