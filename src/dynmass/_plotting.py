@@ -47,6 +47,16 @@ class PlotResult(Mapping[str, Any]):
         (``"interface_force/moment"``, ``"drive/stroke"``, ``"frf/phase"``).
     lines : dict
         ``"axes name/line label"`` -> Line2D (``"armature/Ry notched"``).
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import dynmass as dm
+    >>> figs = dm.SineProfile.from_g([5, 100], 1.0).plot()
+    >>> list(figs), figs.ax.get_xscale(), figs["profile"] is figs.figure
+    (['profile'], 'log', True)
+    >>> figs.close()
     """
 
     figures: dict[str, Any]

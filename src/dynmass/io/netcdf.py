@@ -181,8 +181,8 @@ def _declared_bytes(p: Path) -> tuple[float, str]:
 def read_dataset(path: str | os.PathLike[str], *, max_bytes: float | None = None) -> xarray.Dataset:
     """Read a netCDF file into memory (the file is closed on return).
 
-    Complex variables stored as ``<name>__re``/``<name>__im`` pairs (as
-    ``SineTestResult.to_netcdf`` does) come back as one complex variable.  The sizes the
+    Complex variables stored as ``<name>__re``/``<name>__im`` pairs (as the older
+    ``SineTestResult.to_netcdf`` did) come back as one complex variable.  The sizes the
     file declares are checked against ``max_bytes`` (default
     :data:`dynmass.io.READ_BUDGET`) before anything is read: an HDF5 file can declare
     gigabytes of never-written (fill-value) data in a few kilobytes.
