@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -9,10 +10,21 @@ import numpy as np
 
 from .._plotting import PlotResult, new_axes
 from ..dofs import DOF, format_dof
+from ..errors import InputTypeError
 from ..io._results import ResultMixin
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray
+
+
+def _former_axes(ax: Any, axes: Any) -> Any:
+    """``ax``, or ``axes`` (its former spelling, with a :class:`DeprecationWarning`)."""
+    if axes is None:
+        return ax
+    warnings.warn("plot: the keyword axes= is deprecated; pass ax= (the same axes)", DeprecationWarning, stacklevel=3)
+    if ax is not None:
+        raise InputTypeError("plot: give ax= only (axes= is its former spelling)")
+    return axes
 
 
 # =================================================================== results
@@ -143,7 +155,7 @@ class ForceEstimate(ResultMixin):
             },
         )
 
-    def plot(self, component: int = 0, response: int | None = None, *, ax: Any = None, axes: Any = None) -> PlotResult:
+    def plot(self, component: int = 0, response: int | None = None, axes: Any = None, *, ax: Any = None) -> PlotResult:
         """The paper's Figs. 5-6: a response and a force component in time and frequency.
 
         A :class:`~dynmass.PlotResult`: figure ``"force"``, axes ``"force/response"``
@@ -154,8 +166,9 @@ class ForceEstimate(ResultMixin):
         """
         r = component if response is None else response
         r = min(r, len(self.meas_dofs) - 1)
-        new = ax is None and axes is None
-        fig, panel = new_axes(ax if ax is not None else axes, 4, nrows=2, ncols=2, figsize=(11, 6.5))
+        ax = _former_axes(ax, axes)
+        new = ax is None
+        fig, panel = new_axes(ax, 4, nrows=2, ncols=2, figsize=(11, 6.5))
         ax = np.array(panel, dtype=object).reshape(2, 2)
         pos = self.freq > 0
         mlab, flab = format_dof(self.meas_dofs[r]), format_dof(self.force_dofs[component])
@@ -260,15 +273,16 @@ class PredictedResponse(ResultMixin):
             attrs={"Q": self.Q, "band": list(self.band)},
         )
 
-    def plot(self, *, ax: Any = None, axes: Any = None) -> PlotResult:
+    def plot(self, axes: Any = None, *, ax: Any = None) -> PlotResult:
         """Interface force, interface acceleration and the SRS of the recovered outputs.
 
         A :class:`~dynmass.PlotResult`: figure ``"prediction"``, axes ``"prediction/force"``,
         ``"prediction/accel"``, ``"prediction/srs"``; ``ax``: three existing axes to draw
         into (``axes`` is its former spelling).
         """
-        new = ax is None and axes is None
-        fig, ax = new_axes(ax if ax is not None else axes, 3, ncols=3, figsize=(14, 4))
+        ax = _former_axes(ax, axes)
+        new = ax is None
+        fig, ax = new_axes(ax, 3, ncols=3, figsize=(14, 4))
         for j, d in enumerate(self.interface[:3]):
             ax[0].plot(self.time, self.interface_force[:, j], lw=0.8, label=format_dof(d))
             ax[1].plot(self.time, self.interface_accel[:, j], lw=0.8, label=format_dof(d))
