@@ -2,8 +2,10 @@
 
 One mechanism for every compiled kernel (the closed loop, the CLA recurrence, the
 modal-sum admittances): :class:`LazyJit` imports numba only when the kernel is first
-asked for, compiles with ``cache=True, nogil=True`` (no fastmath: the compiled code
-does the numpy path's IEEE operations), and gives None when numba is not installed, so
+asked for, compiles with ``cache=True, nogil=True, error_model="numpy"`` (no fastmath: the
+compiled code does the numpy path's IEEE operations; numpy's error model also lets a
+division be vectorised -- Python's checks every divisor for zero, a branch per element
+that kept the admittance pass scalar and 5x slower), and gives None when numba is not installed, so
 the caller runs its numpy path.
 """
 
@@ -56,7 +58,7 @@ class LazyJit:
             except ImportError:
                 self.compiled = None
             else:
-                jit = numba.njit(cache=True, nogil=True)
+                jit = numba.njit(cache=True, nogil=True, error_model="numpy")
                 for name in self._callees:
                     self._namespace[name] = jit(self._namespace[name])
                 self.compiled = jit(self._namespace[self._entry])

@@ -18,8 +18,10 @@ CHUNK_BYTES = 64 * 2**20
 CACHE_BYTES = 4 * 2**20
 #: bytes for one pass of the admittances (four (n_sub, N) buffers: L2-sized)
 BLOCK_BYTES = 2**20
-#: bytes of stacked real and imaginary admittances per GEMM of the modal sum
-GEMM_BYTES = 16 * 2**20
+#: bytes of stacked real and imaginary admittances per GEMM of the modal sum (a block that
+#: stays in the shared cache between the admittance pass and the GEMM: 256 lines of 1500
+#: modes; 16 MiB blocks made the 1500-mode dynamic mass 1.5x slower)
+GEMM_BYTES = 6 * 2**20
 #: above this size the (N, n_l*n_r) outer-product table is not formed
 TABLE_BYTES = 256 * 2**20
 
