@@ -50,6 +50,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+import dynmass as dm  # noqa: E402
 from dynmass import studies  # noqa: E402
 from dynmass.studies import LogNormal, Normal, Study, Uniform  # noqa: E402
 
@@ -243,6 +244,9 @@ def main() -> None:
     args = ap.parse_args()
     if args.only_target:
         args.cases = args.heavy_cases = args.closed_loop_cases = 0
+    # the workers keep freed arrays for reuse (glibc settings of dynmass._memory, set by the study
+    # engine); the serial loop and Pool(2) (forked from here) get the same allocator: a fair reference
+    print(f"glibc allocator keeps freed blocks in every process: {dm.keep_freed_memory()}", flush=True)
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_studies_"))
     results: dict[str, dict[str, float]] = {}

@@ -14,6 +14,10 @@ over the run, which amplifies that by the run length over the window (~1e3 here)
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -88,3 +92,38 @@ def test_controller_accepts_a_block_whose_sum_overflows():
             ctrl.step(y)
         except PhysicsError as e:
             assert "NaN or inf" not in str(e)
+
+
+_FAULTS = """
+import resource, sys, numpy as np
+import dynmass as dm
+if sys.argv[1] == "keep":
+    assert dm.keep_freed_memory() and dm.keep_freed_memory()   # idempotent
+x = np.ones(1_000_000); del x                                   # 8 MB, then freed
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(5):
+    x = np.ones(1_000_000); del x
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_keep_freed_memory_reuses_freed_arrays_instead_of_page_faulting_them_afresh():
+    """With distributed's ``MALLOC_TRIM_THRESHOLD_=64 KiB`` every 8 MB array is mmapped and
+    page-faulted afresh (thousands of faults); after ``keep_freed_memory`` the freed
+    block is reused (a few faults at most)."""
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536", "PYTHONPATH": os.pathsep.join(sys.path)}
+    faults = {}
+    for mode in ("default", "keep"):
+        out = subprocess.run([sys.executable, "-c", _FAULTS, mode], env=env, capture_output=True, text=True, check=True)
+        faults[mode] = int(out.stdout.split()[-1])
+    assert faults["default"] > 1000, faults      # 5 x 8 MB of fresh pages (fewer faults than pages: huge pages, fault-around)
+    assert faults["keep"] < 100, faults
+
+
+def test_study_workers_get_the_allocator_settings():
+    from dynmass._memory import MALLOC_ENV
+    from dynmass.studies.engine import LOCAL_CLUSTER_CONFIG
+
+    for k, v in MALLOC_ENV.items():
+        assert LOCAL_CLUSTER_CONFIG[f"distributed.nanny.pre-spawn-environ.{k}"] == v

@@ -128,6 +128,7 @@ _LAZY: dict[str, str] = {
     "check_linearity": "dynmass.vibtest.testday",
     "swept_peak": "dynmass.vibtest.sweep",
     "write_testday_report": "dynmass.vibtest.testday_report",
+    "keep_freed_memory": "dynmass._memory",
 }
 
 __all__ = ["G", "__version__", *_LAZY]
@@ -175,6 +176,7 @@ if TYPE_CHECKING:  # the static view of the same names (mypy, IDEs)
     )
     from .asd import RandomProfile, standard_level
     from .coupling import CombinedModes, ForceTransmissibility, combine_modes, couple, interface_forces, lmfbs, uncouple
+    from ._memory import keep_freed_memory
     from .dofs import as_dofs, dofs, format_dof
     from .flight import (
         CLAResults,

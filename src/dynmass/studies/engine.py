@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._memory import MALLOC_ENV
 from .._validate import check_allocation
 from ..errors import InputTypeError
 from .analysis import load
@@ -654,13 +655,14 @@ def _dask_config_address() -> str | None:
         return None
 
 
-#: dask settings of :func:`local_cluster` (its workers get them too): no ``MALLOC_TRIM_THRESHOLD_``;
+#: dask settings of :func:`local_cluster` (its workers get them too): glibc's allocator keeps freed
+#: arrays for reuse (:data:`dynmass._memory.MALLOC_ENV`, instead of distributed's 64 KiB trim threshold);
 #: no statistical profiler in the workers (it samples every worker thread each 10 ms), a system
 #: monitor (psutil, in the scheduler, each nanny and each worker) every 5 s instead of 0.5 s, the
 #: event-loop health tick every 200 ms instead of 20 ms, the workers' memory check every 1 s instead
 #: of 0.1 s -- on a 2-core machine every such cycle is taken from the cases (measured idle: the
 #: client process 40 -> 30 ms of CPU per second, the workers and nannies 68 -> 43 ms/s at load 9)
-LOCAL_CLUSTER_CONFIG: dict[str, Any] = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {**{f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in MALLOC_ENV.items()},
                                         "distributed.worker.profile.enabled": False,
                                         "distributed.admin.system-monitor.interval": "5s",
                                         "distributed.admin.system-monitor.gil.enabled": False,
@@ -677,10 +679,11 @@ def local_cluster(workers: int | None = None, processes: bool = True, **kwargs: 
 
     ``workers`` single-threaded workers (default: the CPU count), worker processes
     with one BLAS thread each (:data:`WORKER_ENV`), neither the workers' statistical
-    profiler nor a frequent system monitor (:data:`LOCAL_CLUSTER_CONFIG`), no ``MALLOC_TRIM_THRESHOLD_``
-    (distributed sets it to 64 KiB for its workers, which turns off glibc's dynamic
-    mmap threshold: every array above 128 KiB is then mmapped and page-faulted afresh,
-    and a sine-test case runs ~1.5x slower), a dashboard on a free port and quiet logs.
+    profiler nor a frequent system monitor (:data:`LOCAL_CLUSTER_CONFIG`), glibc's allocator set to
+    keep freed blocks below 32 MB for reuse (:mod:`dynmass._memory`; distributed's own
+    ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB makes every array above 128 KiB be mmapped and
+    page-faulted afresh, and a sine-test case then runs 1.5-3x slower), a dashboard on a
+    free port and quiet logs.
     ``kwargs`` go to :class:`~distributed.LocalCluster`.
 
     Examples

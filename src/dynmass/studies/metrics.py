@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._memory import keep_freed_memory
 from .parameters import DONE, FAILED, RESERVED, CaseError, StudyError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -135,6 +136,7 @@ def _run_batch(
     A case that raises is a failed case (``on_error="skip"``) or aborts the batch with
     :class:`CaseError`; a case that runs past ``timeout`` seconds is always a failed case.
     """
+    keep_freed_memory()  # this process runs cases: freed arrays reused, not page-faulted afresh (dynmass._memory)
     n = len(cases)
     status = np.full(n, DONE, dtype=np.int8)
     per_case: list[dict[str, Any] | None] = []
