@@ -12,10 +12,12 @@ counts, not the absolute times.
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing as mp
 import os
 import time
 import tracemalloc
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 
@@ -26,6 +28,32 @@ def load_average() -> str:
     except (AttributeError, OSError):
         return "load average n/a"
     return f"load average {la:.1f} on {os.cpu_count()} cores"
+
+
+def _spin(core: int) -> None:
+    """The competing job: a busy loop pinned to ``core``."""
+    os.sched_setaffinity(0, {core})
+    while True:
+        pass
+
+
+@contextlib.contextmanager
+def busy_core(on: bool = True, core: int = 0) -> Iterator[None]:
+    """Keep one core busy (a spawned process spinning on ``core``) while the block runs.
+
+    The "other core busy" condition of the issue-22 targets; ``on=False`` does nothing.
+    """
+    if not on:
+        yield
+        return
+    hog = mp.get_context("spawn").Process(target=_spin, args=(core,), daemon=True)
+    hog.start()
+    time.sleep(0.5)  # the spawned interpreter up and spinning
+    try:
+        yield
+    finally:
+        hog.terminate()
+        hog.join()
 
 
 def peak_memory(fn: Callable[[], Any]) -> int:

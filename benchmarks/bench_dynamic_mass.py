@@ -10,7 +10,7 @@ products divided by the modal masses.  The three are timed interleaved, best of 
 dynmass/floor, pyyeti/dynmass, the agreement and each one's peak traced memory, and the
 peak memory of a long grid (chunked processing).
 
-Run: ``python benchmarks/bench_dynamic_mass.py [--modes 1500] [--lines 4000] [--repeat 5]``
+Run: ``python benchmarks/bench_dynamic_mass.py [--modes 1500] [--lines 4000] [--repeat 5] [--busy]``
 (needs the ``[bench]`` extra for pyyeti).
 """
 
@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from _harness import interleaved, load_average, peak_memory, report
+from _harness import busy_core, interleaved, load_average, peak_memory, report
 
 import dynmass as dm
 
@@ -85,6 +85,7 @@ def main() -> None:
     ap.add_argument("--modes", type=int, default=1500)
     ap.add_argument("--lines", type=int, default=4000)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--busy", action="store_true", help="a busy loop on core 0 throughout (target >= 40x)")
     args = ap.parse_args()
 
     cb = random_cb(args.modes)
@@ -93,8 +94,10 @@ def main() -> None:
     peer = pyyeti_setup(cb, f)
     if peer is not None:
         cands["pyyeti cb.cbtf"] = peer
-    res = interleaved(cands, args.repeat)
-    report(f"CraigBampton.dynamic_mass, {args.modes} modes x {args.lines} lines", res,
+    with busy_core(args.busy):
+        res = interleaved(cands, args.repeat)
+    report(f"CraigBampton.dynamic_mass, {args.modes} modes x {args.lines} lines"
+           + (", busy loop on core 0" if args.busy else ""), res,
            peer="pyyeti cb.cbtf" if peer is not None else None)
     S = res["dynmass"]["out"]
     for name in cands:

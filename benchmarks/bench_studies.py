@@ -50,6 +50,8 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+from _harness import _spin  # noqa: E402
+
 import dynmass as dm  # noqa: E402
 from dynmass import studies  # noqa: E402
 from dynmass.studies import LogNormal, Normal, Study, Uniform  # noqa: E402
@@ -130,12 +132,6 @@ def _pool_case(args: tuple[dict, dict]) -> None:
     studies.sine_test_case(**fixed, **p)
 
 
-def _busy(core: int) -> None:  # the competing job: one core kept busy
-    os.sched_setaffinity(0, {core})
-    while True:
-        pass
-
-
 def target(n_cases: int, n_freq: int, repeat: int, tmp: Path, competing: bool) -> dict[str, Any]:
     """The issue-22 target: ``n_cases`` sine-test cases, serial loop vs ``Study.run`` on 2 workers.
 
@@ -153,7 +149,7 @@ def target(n_cases: int, n_freq: int, repeat: int, tmp: Path, competing: bool) -
 
     st = make_study(n_cases, n_freq)
     ctx = mp.get_context("spawn")
-    hog = ctx.Process(target=_busy, args=(0,), daemon=True) if competing else None
+    hog = ctx.Process(target=_spin, args=(0,), daemon=True) if competing else None
     rows: list[dict[str, float]] = []
     _warm()
     with studies.local_cluster(2) as cluster, Client(cluster) as client, ctx.Pool(2, initializer=_warm) as pool:
