@@ -41,6 +41,7 @@ import numpy as np  # noqa: E402
 from _harness import interleaved, load_average, report  # noqa: E402
 
 from dynmass import timedomain as td  # noqa: E402
+from dynmass.examples.setups import example_setup  # noqa: E402
 from dynmass.timedomain import _kernel  # noqa: E402
 
 
@@ -105,8 +106,8 @@ def main() -> int:
         pass
 
     t0 = time.perf_counter()
-    plant, shaker, ctrl = td.example_setup(args.fmin, args.fmax, args.rate, n_modes=args.modes, mode=args.amplifier)
-    _, _, ctrl_floor = td.example_setup(args.fmin, args.fmax, args.rate, n_modes=args.modes, mode=args.amplifier)
+    plant, shaker, ctrl = example_setup(args.fmin, args.fmax, args.rate, n_modes=args.modes, mode=args.amplifier)
+    _, _, ctrl_floor = example_setup(args.fmin, args.fmax, args.rate, n_modes=args.modes, mode=args.amplifier)
     floor = floor_setup(plant, shaker, ctrl_floor, args.fs)
     t_model = time.perf_counter() - t0
     print(plant)

@@ -36,6 +36,7 @@ from bench_lmfbs import random_chain  # noqa: E402
 
 import dynmass as dm  # noqa: E402
 from dynmass import timedomain as td  # noqa: E402
+from dynmass.examples.setups import example_setup  # noqa: E402
 
 
 def best(fn, repeat: int) -> float:
@@ -74,7 +75,7 @@ def series(repeat: int) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
     nm = np.array([10, 15, 20, 30, 40, 60])
     t_cl = []
     for n in nm:
-        plant, shaker, _ = td.example_setup(n_modes=int(n))
+        plant, shaker, _ = example_setup(n_modes=int(n))
         ctrl = td.SineController(td.SineSweep(20.0, 22.0, 2.0), 9.80665, ["C1", "C2", "C3", "C4"], loop=td.LoopOptions(compression=0.03, update=0.01, delay=1))
         t_cl.append(best(lambda p=plant, s=shaker, c=ctrl: td.simulate(p, s, c, 10000.0, progress=False), repeat))
     out["closed loop vs plant modes (4.1 s sweep)"] = ("modes", nm, np.array(t_cl))

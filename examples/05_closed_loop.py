@@ -46,6 +46,7 @@ import numpy as np
 
 import dynmass as dm
 from dynmass import timedomain as td
+from dynmass.examples.setups import example_setup
 
 EX = dm.examples
 TANK = (EX.TANK_OX, 3)
@@ -59,7 +60,7 @@ def main() -> None:
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
 
-    plant, shaker, ctrl = td.example_setup(10.0, 80.0, args.rate, n_modes=40)
+    plant, shaker, ctrl = example_setup(10.0, 80.0, args.rate, n_modes=40)
     ctrl = ctrl.replace(limits=[td.Limit("My", 8.0e3), td.Limit(TANK, 4.0 * dm.G)])
     print(plant, shaker, ctrl, sep="\n")
     k = plant.mode_near(42.4)

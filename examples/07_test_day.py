@@ -30,13 +30,14 @@ import numpy as np
 
 import dynmass as dm
 from dynmass import timedomain as td
+from dynmass.examples.setups import example_setup
 
 LIMITS = {"My": 8.0e3, "Fz": 2.0e4, (dm.examples.TANK_OX, 3): 3.0 * dm.G}
 
 
 def closed_loop_run(level_g: float, noise: float, seed: int, rate: float = 2.0) -> dm.SineRun:
     """The built-in closed-loop sine test at ``level_g``, as a measured run."""
-    plant, shaker, ctrl = td.example_setup(f_start=5.0, f_end=100.0, rate=rate, level_g=level_g)
+    plant, shaker, ctrl = example_setup(f_start=5.0, f_end=100.0, rate=rate, level_g=level_g)
     ctrl = ctrl.replace(limits=[td.Limit(ch, v) for ch, v in LIMITS.items()])
     res = td.simulate(plant, shaker, ctrl, fs=2000.0, progress=False)
     return dm.SineRun.from_time_result(res, noise=noise, seed=seed, name=f"closed loop {level_g:g} g")

@@ -44,3 +44,21 @@ def test_the_check_finds_a_long_function(tmp_path: Path) -> None:
     text = f"def too_long():\n{body}\n\n\ndef documented():\n{doc}    pass\n"
     (tmp_path / "long.py").write_text(text, encoding="utf-8")
     assert long_functions(tmp_path) == [f"long.py:1 too_long ({MAX_LINES + 1} lines)"]
+
+
+def test_the_example_set_up_is_loaded_only_when_asked_for() -> None:
+    """``dm.timedomain`` keeps the names of the example set-up that moved to the examples layer
+    (``examples/setups.py``) without importing it; ``dm.examples`` loads it on first use too."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, dynmass.timedomain as td, dynmass.examples as ex\n"
+        "assert 'dynmass.examples.setups' not in sys.modules\n"
+        "from dynmass.examples import setups\n"
+        "assert td.example_setup is ex.example_setup is setups.example_setup\n"
+        "assert td.example_plant is setups.example_plant and td.example_shaker is setups.example_shaker\n"
+        "assert 'example_setup' in dir(td) and 'setups' in dir(ex)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=None, check=False)
+    assert done.returncode == 0, done.stderr

@@ -50,6 +50,7 @@ from dynmass.errors import (
     ShapeError,
     SingularSystemError,
 )
+from dynmass.examples.setups import example_plant, example_setup, example_shaker
 from dynmass.timedomain.control_options import GROUPS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -181,7 +182,7 @@ def predict(**kw: Any) -> Any:
 
 @functools.cache
 def plant() -> td.Plant:
-    return td.example_plant(n_modes=6)
+    return example_plant(n_modes=6)
 
 
 def controller(**kw: Any) -> td.SineController:
@@ -204,7 +205,7 @@ def started(ctrl: td.SineController) -> td.SineController:
 
 
 def run_sim(**kw: Any) -> Any:
-    args: dict[str, Any] = dict(plant=plant(), shaker=td.example_shaker(), controller=controller(), fs=2000.0,
+    args: dict[str, Any] = dict(plant=plant(), shaker=example_shaker(), controller=controller(), fs=2000.0,
                                 duration=0.05, progress=False)
     args.update(kw)
     return td.simulate(**args)
@@ -1174,14 +1175,14 @@ def _cla_study(**sections: dict[str, Any]) -> dict[str, Any]:
 def hil_server(**kw: Any) -> Any:
     from dynmass.timedomain import realtime as rt
 
-    with rt.HilServer(td.example_plant(n_modes=4), None, 2000.0, 20, ["C1"], **kw):
+    with rt.HilServer(example_plant(n_modes=4), None, 2000.0, 20, ["C1"], **kw):
         pass
 
 
 def hil_controller(**kw: Any) -> Any:
     from dynmass.timedomain import realtime as rt
 
-    ctrl = td.example_setup(20.0, 22.0, n_modes=4, limits=False)[2]
+    ctrl = example_setup(20.0, 22.0, n_modes=4, limits=False)[2]
     return rt.HilController(ctrl, ("127.0.0.1", 9), gain=1.0, **kw)
 
 

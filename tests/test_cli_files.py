@@ -168,13 +168,14 @@ def test_installed_entry_point_exit_codes(tmp_path):
 
 def test_closed_loop_study_equals_direct_simulation(tmp_path):
     from dynmass import timedomain as td
+    from dynmass.examples.setups import example_setup
 
     text = (STUDIES / "closed_loop.toml").read_text().replace("stop_hz = 40.0", "stop_hz = 22.0")
     (tmp_path / "cl.toml").write_text(text)
     r = invoke("run", tmp_path / "cl.toml", "--out", tmp_path / "out")
     assert r.exit_code == 0, r.output
     ds = dm.io.read_dataset(tmp_path / "out" / "closed_loop.nc")
-    plant, shaker, ctrl = td.example_setup(f_start=20.0, f_end=22.0, rate=4.0, n_modes=30)
+    plant, shaker, ctrl = example_setup(f_start=20.0, f_end=22.0, rate=4.0, n_modes=30)
     ref = td.simulate(plant, shaker, ctrl, fs=2000.0, progress=False)
     assert ds.attrs["status"] == "completed"
     assert np.allclose(ds["control"].values, ref.updates["control"], rtol=1e-9, atol=1e-9)

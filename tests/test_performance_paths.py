@@ -19,6 +19,7 @@ import pytest
 
 from dynmass import timedomain as td
 from dynmass.errors import PhysicsError
+from dynmass.examples.setups import example_setup
 
 
 def rel(a, b):
@@ -26,7 +27,7 @@ def rel(a, b):
 
 
 def closed_loop_case():
-    plant, shaker, _ = td.example_setup(n_modes=12)
+    plant, shaker, _ = example_setup(n_modes=12)
     from dynmass import examples as ex
 
     ctrl = td.SineController(td.SineSweep(20.0, 40.0, 8.0), 9.80665, ["C1", "C2", "C3", "C4"], limits=[td.Limit("My", 8.0e3), td.Limit((ex.TANK_OX, 3), 3.0 * 9.80665)], monitor=["Fz"], loop=td.LoopOptions(compression=0.03, update=0.01, delay=1))

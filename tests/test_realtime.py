@@ -36,6 +36,7 @@ import xarray as xr
 
 from dynmass import timedomain as td
 from dynmass.errors import InputTypeError, LabelError, PhysicsError, ShapeError
+from dynmass.examples.setups import example_plant, example_setup, example_shaker
 from dynmass.timedomain import protocol as P
 from dynmass.timedomain import realtime as rt
 
@@ -47,12 +48,12 @@ CHANNELS = ["C1", "C2", "C3", "C4", "My", "201-Tz", "Fz", "202-Tz"]
 # ---------------------------------------------------------------------- helpers
 @pytest.fixture(scope="module")
 def plant12():
-    return td.example_plant(n_modes=12)
+    return example_plant(n_modes=12)
 
 
 @pytest.fixture(scope="module")
 def shaker():
-    return td.example_shaker()
+    return example_shaker()
 
 
 def start_server(server: rt.HilServer) -> threading.Thread:
@@ -202,7 +203,7 @@ def test_protocol_rejects_every_malformed_datagram():
 
 # ------------------------------------------------------------------ bad input
 def test_bad_input_is_named(plant12, shaker):
-    ctrl = td.example_setup(20.0, 22.0, n_modes=12, limits=False)[2]
+    ctrl = example_setup(20.0, 22.0, n_modes=12, limits=False)[2]
     with pytest.raises(InputTypeError, match="on_miss"):
         rt.HilServer(plant12, shaker, 2000.0, 20, on_miss="repeat")
     with pytest.raises(InputTypeError, match="block"):
@@ -233,7 +234,7 @@ def test_latency_stats_and_pretest_gain(plant12, shaker):
     s = rt.latency_stats([3.0, 1.0, 2.0, np.inf, np.nan])
     assert (s["n"], s["p50"], s["max"], s["mean"]) == (3.0, 2.0, 3.0, 2.0)
     assert math.isnan(rt.latency_stats([])["p99"])
-    _, _, ctrl = td.example_setup(20.0, 22.0, n_modes=12, limits=False)
+    _, _, ctrl = example_setup(20.0, 22.0, n_modes=12, limits=False)
     # the offline pre-test: |combined control FRF| per volt at f_start, from the Rig
     rig = td.Rig(plant12, shaker, 2000.0, 20)
     h = rig.frequency_response([20.0], list(ctrl.control))[0]
@@ -413,7 +414,7 @@ def test_no_controller_and_busy_server(plant12, shaker):
     assert time.perf_counter() - t < 3.0
     assert "HIL run: no_controller" in res.report()
     # ... and a controller with no server: refused handshake or silence
-    ctrl = td.example_setup(20.0, 22.0, n_modes=12, limits=False)[2]
+    ctrl = example_setup(20.0, 22.0, n_modes=12, limits=False)[2]
     silent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     silent.bind(("127.0.0.1", 0))
     try:
@@ -477,7 +478,7 @@ def test_open_ended_run_stops_at_max_duration(plant12, shaker):
 def test_controller_fills_lost_responses_and_detects_a_vanished_server(plant12, shaker):
     """The test is the server: RESPONSEs with a gap, a duplicate, a reordered pair and junk."""
     fs, n = 2000.0, 20
-    ctrl = td.example_setup(20.0, 30.0, rate=20.0, n_modes=12, limits=False)[2].replace(delay=2)  # 175 blocks
+    ctrl = example_setup(20.0, 30.0, rate=20.0, n_modes=12, limits=False)[2].replace(delay=2)  # 175 blocks
     srv = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     srv.bind(("127.0.0.1", 0))
     client = rt.HilController(ctrl, srv.getsockname(), gain=rt.pretest_gain(plant12, shaker, ctrl), lead=2,
@@ -573,7 +574,7 @@ def test_serve_and_control_processes_track_like_the_offline_simulation(tmp_path)
     assert "listening on 127.0.0.1:" in out and "real-time factor" in out and "round-trip latency" in out
     assert "deadline misses" in out and "p99" in out
     # the offline simulation of the same plant and controller
-    plant, shaker, ctrl = td.example_setup(f1, f2, rate)
+    plant, shaker, ctrl = example_setup(f1, f2, rate)
     ctrl = ctrl.replace(update=block / fs, delay=delay, compression=comp)
     off = td.simulate(plant, shaker, ctrl, fs, progress=False)
     ds = xr.load_dataset(log, engine="h5netcdf")
@@ -605,7 +606,7 @@ def test_serve_and_control_processes_track_like_the_offline_simulation(tmp_path)
 def test_example_client_closes_the_loop(plant12, shaker, tmp_path):
     """examples/hil_client.py (plain sockets, no dynmass) against a server."""
     fs, n = 5000.0, 50
-    plant16 = td.example_plant(n_modes=16)
+    plant16 = example_plant(n_modes=16)
     # lead 8 (80 ms of slack: this VM stalls up to ~70 ms); the example's loop (0.3 per 40 ms period)
     # is stable with two periods of delay (td.stability_limit(2) = 0.618). A run with drive misses
     # (a substituted block perturbs the loop) is repeated.
@@ -635,7 +636,7 @@ def test_latency_injection_is_seen_in_the_round_trip(plant12, shaker):
     """Server-side latency shows in the RTT; with lead 1 it makes every drive late -- a larger
     lead absorbs it (and, by the controller's stability limit, is the delay to design for)."""
     fs = 2000.0
-    ctrl = td.example_setup(20.0, 22.0, rate=20.0, n_modes=12, limits=False)[2].replace(update=0.01, delay=3)
+    ctrl = example_setup(20.0, 22.0, rate=20.0, n_modes=12, limits=False)[2].replace(update=0.01, delay=3)
     for _ in range(3):  # a run with many drive misses (a loaded machine: few round trips measured) is repeated
         srv, cres = rt.run_pair(plant12, shaker, ctrl, fs, lead=3,
                                 server_options={"latency": 0.012, "spin": 0.0, "wait": 10.0},
@@ -661,7 +662,7 @@ def test_delay_through_the_link_destabilises_the_sine_control_loop(plant12, shak
     the link (25 ms of injected latency -> lead 4) makes it four -- as the offline simulation
     with delay 4 predicts (the integral loop's limit drops from 1.0 to 0.35)."""
     fs = 2000.0
-    base = td.example_setup(20.0, 40.0, n_modes=12, limits=False)[2]
+    base = example_setup(20.0, 40.0, n_modes=12, limits=False)[2]
     ctrl = base.replace(sweep=td.SineSweep(22.0, 26.0, 20.0), update=0.01, compression=0.5, delay=1,
                         abort_db=None, alarm_db=None)
 
@@ -715,7 +716,7 @@ def test_early_bye_protocol_version_and_port_range(plant12, shaker):
     with pytest.raises(PhysicsError, match=r"port: a UDP port is 0\.\.65535, got 70000"):
         rt.HilServer(plant12, shaker, fs, n, ["C1"], port=70000)
     with pytest.raises(PhysicsError, match="address: a UDP port"):
-        rt.HilController(td.example_setup(20.0, 21.0, n_modes=12, limits=False)[2], ("127.0.0.1", 70000), gain=1.0)
+        rt.HilController(example_setup(20.0, 21.0, n_modes=12, limits=False)[2], ("127.0.0.1", 70000), gain=1.0)
 
 
 def test_cli_bad_input_is_one_line_and_log_can_be_off(tmp_path):
@@ -903,7 +904,7 @@ def test_session_token_and_accept_keep_a_stray_hello_out(plant12, shaker):
         server.close()
     assert res.status == "completed" and res.counts["foreign"] == 1
     # the built-in controller carries the token
-    ctrl = td.example_setup(20.0, 21.0, rate=60.0, n_modes=12, limits=False)[2].replace(delay=2)
+    ctrl = example_setup(20.0, 21.0, rate=60.0, n_modes=12, limits=False)[2].replace(delay=2)
     srv, cres = rt.run_pair(plant12, shaker, ctrl, fs, lead=2, server_options={"token": token, "spin": 0.0},
                             controller_options={"token": token})
     assert srv.status == cres.status == "completed" and srv.counts["unauthorized"] == 0
@@ -1115,7 +1116,7 @@ def test_docs_tables_are_well_formed():
 
 # ---- issue 15: LinkOptions and the on_miss registry
 def test_link_options_replace_the_flat_keywords_with_a_deprecation_warning() -> None:
-    plant = td.example_plant(n_modes=4)
+    plant = example_plant(n_modes=4)
     link = rt.LinkOptions(latency=1e-3, timeout=0.5, window=8, spin=0.0, float64=True)
     with rt.HilServer(plant, None, 2000.0, 20, ["C1"], link=link) as new:
         with pytest.warns(DeprecationWarning, match="link=LinkOptions"), \
@@ -1128,7 +1129,7 @@ def test_link_options_replace_the_flat_keywords_with_a_deprecation_warning() -> 
         rt.HilServer(plant, None, 2000.0, 20, ["C1"], link=link, window=8)
     with pytest.raises(InputTypeError, match="unexpected keyword"):
         rt.HilServer(plant, None, 2000.0, 20, ["C1"], lead=2)  # a controller-only field
-    ctrl = td.example_setup(20.0, 21.0, rate=60.0, n_modes=4, limits=False)[2]
+    ctrl = example_setup(20.0, 21.0, rate=60.0, n_modes=4, limits=False)[2]
     with pytest.warns(DeprecationWarning):
         c_old = rt.HilController(ctrl, ("127.0.0.1", 9), gain=1.0, lead=3, spare=5)
     c_new = rt.HilController(ctrl, ("127.0.0.1", 9), gain=1.0, link=rt.LinkOptions(lead=3, spare=5))
@@ -1147,7 +1148,7 @@ def test_on_miss_policy_is_one_registry_entry(monkeypatch: pytest.MonkeyPatch) -
     np.testing.assert_allclose(rt.ON_MISS_POLICIES["hold"](played, good, ramp, 2, 4), 3.0 * (1 - (1 + ramp) / 4),
                                rtol=1e-15)
     assert rt.ON_MISS == ("zero", "hold")
-    plant = td.example_plant(n_modes=4)
+    plant = example_plant(n_modes=4)
     with pytest.raises(InputTypeError, match="on_miss"):
         rt.HilServer(plant, None, 2000.0, 20, ["C1"], on_miss="half")
     monkeypatch.setitem(rt.ON_MISS_POLICIES, "half", lambda p, g, r, m, t: 0.5 * g)

@@ -22,7 +22,7 @@ import time
 import numpy as np
 import pytest
 
-from dynmass import timedomain as td
+from dynmass.examples.setups import example_plant, example_shaker
 from dynmass.timedomain import protocol as P
 from dynmass.timedomain import realtime as rt
 
@@ -128,7 +128,7 @@ def small(gen, rng: random.Random, limit: int = 20000) -> bytes:
 
 @pytest.fixture(scope="module")
 def server():
-    srv = rt.HilServer(td.example_plant(n_modes=12), td.example_shaker(), FS, N, ["C1"], wait=20.0, spin=0.0,
+    srv = rt.HilServer(example_plant(n_modes=12), example_shaker(), FS, N, ["C1"], wait=20.0, spin=0.0,
                        timeout=2.0)
     yield srv
     srv.close()

@@ -577,8 +577,9 @@ def test_sine_test_case_against_a_direct_sine_test():
 
 def test_closed_loop_case_against_a_direct_simulation():
     from dynmass import timedomain as td
+    from dynmass.examples.setups import example_setup
 
-    plant, shaker, ctrl = td.example_setup(f_start=20.0, f_end=21.0, rate=4.0, level_g=1.0, n_modes=12, limits=True)
+    plant, shaker, ctrl = example_setup(f_start=20.0, f_end=21.0, rate=4.0, level_g=1.0, n_modes=12, limits=True)
     p, c = td.Case(damping=0.5, rate=8.0, compression=0.1).apply(plant, ctrl)
     ref = td.simulate(p, shaker, c, 2000.0, progress=False, record=["C1"]).metrics
     ds = Study("closed_loop", {"damping_scale": [0.5, 1.0]},

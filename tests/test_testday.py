@@ -72,9 +72,10 @@ LIMITS = {"My": 8.0e3, (201, 3): 3.0 * G, "Fz": 2.0e4}
 
 def _closed_loop(level_g, rate=2.0):
     from dynmass import timedomain as td
+    from dynmass.examples.setups import example_setup
 
     lims = [td.Limit("My", LIMITS["My"]), td.Limit((201, 3), LIMITS[(201, 3)]), td.Limit("Fz", LIMITS["Fz"])]
-    plant, sh, ctrl = td.example_setup(f_start=5.0, f_end=100.0, rate=rate, level_g=level_g)
+    plant, sh, ctrl = example_setup(f_start=5.0, f_end=100.0, rate=rate, level_g=level_g)
     res = td.simulate(plant, sh, ctrl.replace(limits=lims), fs=2000.0, progress=False)
     assert res.status == "completed"
     return res
@@ -228,9 +229,10 @@ def test_swept_sine_test_matches_the_closed_loop_peak():
     example's 0.03 leaves a 2.7 % control error at that peak, which is the controller's, not the
     sweep's)."""
     from dynmass import timedomain as td
+    from dynmass.examples.setups import example_setup
 
     ex = dm.examples
-    plant, sh, ctrl = td.example_setup(f_start=10.0, f_end=18.0, rate=4.0, level_g=1.0, limits=False)
+    plant, sh, ctrl = example_setup(f_start=10.0, f_end=18.0, rate=4.0, level_g=1.0, limits=False)
     res = td.simulate(plant, sh, ctrl.replace(monitor=["My"], compression=0.1), fs=2000.0, progress=False)
     u = res.updates
     ok = u["valid"] & (u["time"] > res.grace)

@@ -20,6 +20,7 @@ from scipy.signal import cont2discrete, dlsim
 import dynmass as dm
 from dynmass import timedomain as td
 from dynmass.errors import InputTypeError, LabelError, PhysicsError, ShapeError
+from dynmass.examples.setups import example_plant, example_setup, example_shaker
 
 EX = dm.examples
 CTRL = ["C1", "C2", "C3", "C4"]
@@ -38,19 +39,19 @@ def fe():
 @pytest.fixture(scope="module")
 def plant_fe():
     """All 60 modes of the monolithic FE model (interface loads rebuilt from the CB model)."""
-    return td.example_plant(n_modes=None, method="fe")
+    return example_plant(n_modes=None, method="fe")
 
 
 @pytest.fixture(scope="module")
 def plant_cm():
     """All system modes from dm.combine_modes."""
-    return td.example_plant(n_modes=None, method="combine")
+    return example_plant(n_modes=None, method="combine")
 
 
 @pytest.fixture(scope="module")
 def plant20():
     """Modes up to ~70 Hz: fine at fs = 1 kHz for bands below 50 Hz."""
-    return td.example_plant(n_modes=20)
+    return example_plant(n_modes=20)
 
 
 def small_plant(n_modes: int = 4):
@@ -111,9 +112,9 @@ def test_interface_load_rows_from_combined_modes_match_reconstruction(plant_fe, 
 
 
 def test_truncation_keeps_band_and_damping_scale():
-    p = td.example_plant(n_modes=None, band=(10.0, 50.0))
+    p = example_plant(n_modes=None, band=(10.0, 50.0))
     assert np.all((p.freq >= 10) & (p.freq <= 50)) and p.n_modes == int(np.sum((p.freq >= 10) & (p.freq <= 50)))
-    full = td.example_plant(n_modes=None)
+    full = example_plant(n_modes=None)
     assert p.n_modes == int(np.count_nonzero((full.freq >= 10) & (full.freq <= 50)))
     s = full.scaled_damping(0.5)
     assert np.allclose(s.damping, 0.5 * full.damping) and np.allclose(s.zeta, 0.5 * full.zeta)
@@ -158,7 +159,7 @@ def test_voltage_mode_electrics_closed_form(plant_fe, fe, inductance):
 
 
 def test_current_mode_electrics_closed_form(plant_fe, fe):
-    sh = td.example_shaker("current")
+    sh = example_shaker("current")
     f = np.geomspace(2.0, 200.0, 30)
     w = 2 * np.pi * f
     acc = fe.accelerance(f, [(13, 3), EX.DRIVE], [EX.DRIVE]).data[:, :, 0]
@@ -187,7 +188,7 @@ def test_reaction_dof_makes_force_pair(fe):
 def test_block_stepping_is_exact_against_an_ode_solver():
     """Exact ZOH discretisation: the rig over several blocks vs solve_ivp of x' = A x + B w."""
     p = small_plant(3)
-    sh = td.example_shaker()
+    sh = example_shaker()
     fs, n = 2000.0, 12
     rig = td.Rig(p, sh, fs, n)
     rng = np.random.default_rng(1)
@@ -216,7 +217,7 @@ def test_block_stepping_is_exact_against_an_ode_solver():
 
 def test_block_stepping_equals_scipy_dlsim_and_fast_path():
     p = small_plant(6)
-    sh = td.example_shaker("current")
+    sh = example_shaker("current")
     fs, n = 1000.0, 20
     rig = td.Rig(p, sh, fs, n)
     ss = rig.ss
@@ -239,7 +240,7 @@ def test_block_stepping_equals_scipy_dlsim_and_fast_path():
 def test_discrete_frequency_response_is_the_steady_state(plant20):
     """Started on the discrete steady state, the rig's response to a sampled sine is exactly
     ``Re(H_zoh e^{i w t})`` from the first sample; H_zoh ~ H continuous for fs >> f."""
-    sh = td.example_shaker()
+    sh = example_shaker()
     fs, n, f0 = 1000.0, 50, 23.0
     rig = td.Rig(plant20, sh, fs, n)
     d = rig._disc
@@ -359,7 +360,7 @@ def test_integral_update_with_delay_stability_limit_in_closed_loop(delay):
 
 
 def test_aggressive_compression_with_delay_oscillates_gentle_does_not(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     res = {}
     for name, c in (("gentle", 0.03), ("aggressive", 0.6)):
         ctrl = td.SineController(td.SineDwell(22.0, 4.0), 9.81, CTRL, loop=td.LoopOptions(compression=c, delay=2), drive=td.DriveOptions(start_db=-3.0), alarms=td.AlarmOptions(abort_db=None, alarm_db=None, grace=0.0))
@@ -383,7 +384,7 @@ def test_slow_sweep_consistency_with_frequency_domain(plant_cm):
     """
     plant20 = plant_cm
     fs = 4000.0
-    sh = td.example_shaker()
+    sh = example_shaker()
     ctrl = td.SineController(td.SineSweep(36.0, 44.0, 0.5), 9.81, CTRL, monitor=["Fz", "My", *TANKS], loop=td.LoopOptions(compression=0.03), alarms=td.AlarmOptions(abort_db=None))
     res = td.simulate(plant20, sh, ctrl, fs=fs, progress=False)
     assert res.status == "completed"
@@ -426,7 +427,7 @@ def test_slow_sweep_consistency_with_frequency_domain(plant_cm):
 
 
 def test_notching_holds_limit_channel(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     lim = td.Limit((EX.TANK_OX, 3), 14.0)
     ctrl = td.SineController(td.SineSweep(37.0, 44.0, 1.0), 9.81, CTRL, limits=[lim], loop=td.LoopOptions(compression=0.05), alarms=td.AlarmOptions(abort_db=None))
     res = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False)
@@ -445,7 +446,7 @@ def test_notching_holds_limit_channel(plant20):
 
 
 def test_abort_ramps_the_drive_down(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     lim = td.Limit((EX.TANK_OX, 3), 8.0, notch=False, abort_db=1.0)
     ctrl = td.SineController(td.SineSweep(26.0, 34.0, 2.0), 9.81, CTRL, limits=[lim], drive=td.DriveOptions(shutdown=0.3))
     res = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False, record="all")
@@ -487,7 +488,7 @@ def test_current_mode_voltage_limiter_holds_the_limit():
     """A current amplifier with a voltage limit: the limiter gain ramps over the start of
     a block (a step of the current would put L di/dt spikes into the limited voltage), so
     the voltage stays within the limit and the control falls short only where it must."""
-    plant, sh, ctrl = td.example_setup(20.0, 60.0, rate=8.0, n_modes=30, limits=False)
+    plant, sh, ctrl = example_setup(20.0, 60.0, rate=8.0, n_modes=30, limits=False)
     ctrl = ctrl.replace(abort_db=None, alarm_db=None)
     free = td.simulate(plant, sh.replace(amplifier=td.Amplifier("current", 200.0)), ctrl, 5000.0, progress=False,
                        record=["voltage"])
@@ -512,7 +513,7 @@ def test_current_mode_voltage_limiter_holds_the_limit():
 
 
 def test_current_mode_voltage_channel_includes_l_di_dt(plant20):
-    sh = td.example_shaker("current")
+    sh = example_shaker("current")
     ctrl = td.SineController(td.SineDwell(35.0, 0.6), 9.81, CTRL, loop=td.LoopOptions(compression=0.02), drive=td.DriveOptions(drive0=0.05))
     res = td.simulate(plant20, sh, ctrl, fs=2000.0, progress=False, record="all")
     i, v, vel = res["current"], res["voltage"], res["coil_velocity"]
@@ -522,7 +523,7 @@ def test_current_mode_voltage_channel_includes_l_di_dt(plant20):
 
 
 def test_history_equals_loop_outputs_and_decimation(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     ctrl = td.SineController(td.SineSweep(20.0, 21.0, 6.0), 9.81, CTRL, monitor=["Fz"])
     a = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False, record="all")
     b = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False, record=["C1", "Fz", (13, 3)], decimate=5)
@@ -541,7 +542,7 @@ def test_history_equals_loop_outputs_and_decimation(plant20):
 
 
 def test_nonlinear_softening_mode_shifts_the_resonance(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     k = plant20.mode_near(42.4)  # the mode that carries the oxidiser tank in this band
     f0 = plant20.freq[k]
     ctrl = td.SineController(td.SineSweep(38.0, 43.0, 2.0), 9.81, CTRL, monitor=[(EX.TANK_OX, 3)], alarms=td.AlarmOptions(abort_db=None))
@@ -561,7 +562,7 @@ def test_nonlinear_softening_mode_shifts_the_resonance(plant20):
 
 
 def test_parametric_study_damping_and_compressor_speed(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     ctrl = td.SineController(td.SineSweep(38.0, 43.0, 3.0), 9.81, CTRL, monitor=[(EX.TANK_OX, 3)], alarms=td.AlarmOptions(abort_db=None))
     cases = [*td.grid(damping=(0.5, 2.0)), td.Case("fast compressor", max_rate=30.0, compression=0.3),
              td.Case("slow compressor", max_rate=2.0)]
@@ -592,7 +593,7 @@ def test_result_export_plot_and_repr(plant20, tmp_path):
     matplotlib.use("Agg")
     import xarray as xr
 
-    sh = td.example_shaker()
+    sh = example_shaker()
     ctrl = td.SineController(td.SineSweep(20.0, 21.0, 6.0), 9.81, CTRL, limits=[td.Limit("My", 5e3)], monitor=["Fz"])
     res = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False)
     path = res.to_netcdf(tmp_path / "run.nc")
@@ -609,7 +610,7 @@ def test_result_export_plot_and_repr(plant20, tmp_path):
 
 def test_progress_bar_runs(plant20, capsys):
     ctrl = td.SineController(td.SineDwell(20.0, 0.2), 9.81, CTRL)
-    res = td.simulate(plant20, td.example_shaker(), ctrl, fs=1000.0, progress=True)
+    res = td.simulate(plant20, example_shaker(), ctrl, fs=1000.0, progress=True)
     assert res.status == "completed"
 
 
@@ -718,7 +719,7 @@ def _same_run(a, b, tol=1e-12):
 
 
 def _cases(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     sw = td.SineSweep(30.0, 42.0, 4.0)
     notch = [td.Limit((EX.TANK_OX, 3), 14.0), td.Limit("My", 3e3, notch=False, alarm_db=0.5, abort_db=None)]
     base = td.SineController(sw, 9.81, CTRL, limits=notch, monitor=["Fz", "voltage"], loop=td.LoopOptions(compression=0.05), alarms=td.AlarmOptions(abort_db=None))
@@ -773,11 +774,11 @@ def test_dwell_steady_state_equals_discrete_frequency_response(plant20, engine):
     f, fs = 31.25, 1000.0
     mon = ["Fz", (EX.TANK_OX, 3), "current"]
     ctrl = td.SineController(td.SineDwell(f, 6.0), 9.81, CTRL, monitor=mon, loop=td.LoopOptions(compression=0.2), alarms=td.AlarmOptions(abort_db=None))
-    res = td.simulate(plant20, td.example_shaker(), ctrl, fs, progress=False, engine=engine)
+    res = td.simulate(plant20, example_shaker(), ctrl, fs, progress=False, engine=engine)
     u = res.updates
     late = u["time"] > 5.0
     assert np.abs(u["error_db"][late]).max() < 5e-4
-    rig = td.Rig(plant20, td.example_shaker(), fs, 10)
+    rig = td.Rig(plant20, example_shaker(), fs, 10)
     h = np.abs(rig.discrete_frequency_response([f], CTRL + mon))[0]
     want = u["control"][late][:, None] * h[4:] / h[:4].mean()
     got = np.array([res.estimate(m)[late] for m in mon]).T

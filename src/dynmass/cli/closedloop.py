@@ -31,10 +31,11 @@ def register(app: typer.Typer) -> None:
         from rich.console import Console
 
         from dynmass import timedomain as td
+        from dynmass.examples.setups import example_setup
         from dynmass.report import figure_to_html, write_html_report
 
         console = Console(markup=False, highlight=False)  # messages and reprs printed literally
-        plant, shaker, ctrl = td.example_setup(fmin, fmax, rate, level, n_modes=modes, mode=amplifier)
+        plant, shaker, ctrl = example_setup(fmin, fmax, rate, level, n_modes=modes, mode=amplifier)
         console.print(f"{plant}\n{shaker}\n{ctrl}")
         res = td.simulate(plant, shaker, ctrl, fs, progress=progress, decimate=decimate)
         out.mkdir(parents=True, exist_ok=True)

@@ -97,7 +97,7 @@ def serve(
     strict: bool = typer.Option(False, "--strict", help="Exit 8 when a completed run did not meet real time."),
 ) -> None:
     """Serve the example shaker + spacecraft in real time; print the real-time report at the end."""
-    from dynmass import timedomain as td
+    from dynmass.examples.setups import example_plant, example_shaker
     from dynmass.timedomain import realtime as rt
     from dynmass.timedomain.realtime import HilServer, new_token, set_realtime_priority
 
@@ -105,8 +105,8 @@ def serve(
     _sigterm_as_interrupt()
     if rt_priority > 0:
         print(set_realtime_priority(rt_priority), flush=True)
-    plant = td.example_plant(n_modes=modes)
-    shaker = td.example_shaker(amplifier)
+    plant = example_plant(n_modes=modes)
+    shaker = example_shaker(amplifier)
     chans = [c.strip() for c in channels.split(",") if c.strip()]
     link = link_options(latency_ms=latency_ms, timeout=timeout, spin_us=spin_us, float64=float64, window=window)
     server = HilServer(plant, shaker, fs, block, chans, link=link, host=host, port=port, on_miss=on_miss, wait=wait,
@@ -185,6 +185,7 @@ def control(
 ) -> None:
     """Run the built-in sine controller against `dynmass hil serve` as an external process."""
     from dynmass import timedomain as td
+    from dynmass.examples.setups import example_setup
     from dynmass.timedomain import realtime as rt
     from dynmass.timedomain.realtime import HilController, clean_text, pretest_gain, set_realtime_priority
 
@@ -195,7 +196,7 @@ def control(
         port = _read_port_file(port_file, connect_timeout)
     if not 0 < port < 65536:
         raise typer.BadParameter("give the server port (--port or --port-file)", param_hint="--port")
-    plant, shaker, ctrl = td.example_setup(fmin, fmax, rate, level, n_modes=modes, mode=amplifier, limits=limits)
+    plant, shaker, ctrl = example_setup(fmin, fmax, rate, level, n_modes=modes, mode=amplifier, limits=limits)
     ctrl = ctrl.replace(compression=rt.DEFAULT_COMPRESSION if compression is None else compression, delay=delay,
                         drive0=drive0)
     gain = None if drive0 is not None else pretest_gain(plant, shaker, ctrl)

@@ -3,8 +3,12 @@
 * :mod:`~dynmass.examples.spacecraft` -- a Mariner-like asymmetric spacecraft, FE and
   Craig-Bampton;
 * :mod:`~dynmass.examples.shaker` -- an electrodynamic shaker, FE and its modal survey
-  with a 500 kg rigid fixture.
+  with a 500 kg rigid fixture;
+* :mod:`~dynmass.examples.setups` -- the closed-loop test set-up built from them
+  (``example_plant``, ``example_shaker``, ``example_setup``).
 """
+
+from .._lazyload import lazy_package
 
 # -- other example modules register below (one import line each) --
 from .launch_vehicle import (
@@ -73,3 +77,12 @@ __all__ = [
     "new_spacecraft_fe",
     "shutdown_record",
 ]
+
+#: the closed-loop set-up (:mod:`~dynmass.examples.setups`) builds on dynmass.timedomain:
+#: loaded on first use, so that the built-in models do not import the application
+__getattr__, __dir__ = lazy_package(
+    __name__, globals(),
+    {"example_plant": "dynmass.examples.setups", "example_setup": "dynmass.examples.setups",
+     "example_shaker": "dynmass.examples.setups"},
+    ("setups",),
+)

@@ -191,7 +191,7 @@ def sdof_case(freq: float = 10.0, zeta: float = 0.05, mass: float = 100.0, level
 
 @functools.lru_cache(maxsize=4)
 def _closed_loop_setup(f_start: float, f_end: float, n_modes: int, limits: bool) -> tuple[Any, Any, Any]:
-    from ..timedomain import example_setup
+    from .setups import example_setup
 
     return example_setup(f_start=f_start, f_end=f_end, rate=4.0, level_g=1.0, n_modes=n_modes, limits=limits)
 
@@ -213,7 +213,7 @@ def closed_loop_case(
 ) -> dict[str, Any]:
     """One closed-loop simulation of the sine test (the paper's parametric study).
 
-    The built-in set-up of :func:`dynmass.timedomain.example_setup` (example shaker
+    The built-in set-up of :func:`dynmass.examples.setups.example_setup` (example shaker
     electrics and spacecraft in ``n_modes`` system modes, four control
     accelerometers, moment and tank notching when ``limits``) swept from ``f_start``
     to ``f_end`` Hz at ``sweep_rate`` oct/min and ``level`` m/s^2, with every modal

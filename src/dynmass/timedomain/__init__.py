@@ -19,12 +19,14 @@ its digital, faster-than-real-time counterpart:
 Examples
 --------
 >>> from dynmass import timedomain as td
->>> plant, shaker, ctrl = td.example_setup(f_start=20.0, f_end=21.0, rate=4.0, n_modes=12, limits=False)
+>>> from dynmass.examples.setups import example_setup
+>>> plant, shaker, ctrl = example_setup(f_start=20.0, f_end=21.0, rate=4.0, n_modes=12, limits=False)
 >>> res = td.simulate(plant, shaker, ctrl, fs=2000.0, progress=False, record=["C1"])
 >>> res.status
 'completed'
 """
 
+from .._lazyload import lazy_package
 from .control_options import AlarmOptions, DriveOptions, EstimatorOptions, LoopOptions
 from .controller import (
     ESTIMATORS,
@@ -43,13 +45,12 @@ from .plant import (
     NonlinearMode,
     Plant,
     channel_name,
-    example_plant,
     fe_system_modes,
     interface_load_rows,
     table_accelerometers,
 )
-from .shaker import ELECTRICAL_CHANNELS, Amplifier, Shaker, StateSpace, coupled_state_space, example_shaker
-from .simulate import Rig, TimeResult, example_setup, simulate, single_blas_thread
+from .shaker import ELECTRICAL_CHANNELS, Amplifier, Shaker, StateSpace, coupled_state_space
+from .simulate import Rig, TimeResult, simulate, single_blas_thread
 
 __all__ = [
     "AlarmOptions",
@@ -77,9 +78,6 @@ __all__ = [
     "TimeResult",
     "channel_name",
     "coupled_state_space",
-    "example_plant",
-    "example_setup",
-    "example_shaker",
     "fe_system_modes",
     "grid",
     "interface_load_rows",
@@ -93,3 +91,12 @@ __all__ = [
 from .realtime import ControllerResult, HilController, HilResult, HilServer, pretest_gain
 
 __all__ += ["ControllerResult", "HilController", "HilResult", "HilServer", "pretest_gain"]
+
+#: the example set-up, moved to the examples layer (:mod:`dynmass.examples.setups`) and kept
+#: here by name for old code; loaded on first use, so importing timedomain imports no example
+_MOVED = {
+    "example_plant": "dynmass.examples.setups",
+    "example_setup": "dynmass.examples.setups",
+    "example_shaker": "dynmass.examples.setups",
+}
+__getattr__, __dir__ = lazy_package(__name__, globals(), _MOVED, ())

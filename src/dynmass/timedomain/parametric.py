@@ -231,7 +231,8 @@ def run_cases(
     Examples
     --------
     >>> from dynmass import timedomain as td
-    >>> plant, shaker, ctrl = td.example_setup(20.0, 20.5, 4.0, n_modes=12, limits=False)
+    >>> from dynmass.examples.setups import example_setup
+    >>> plant, shaker, ctrl = example_setup(20.0, 20.5, 4.0, n_modes=12, limits=False)
     >>> st = td.run_cases(plant, shaker, ctrl, 2000.0, [td.Case(damping=0.5), td.Case(damping=2.0)])
     >>> st.metric("aborted").tolist()
     [0.0, 0.0]

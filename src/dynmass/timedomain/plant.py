@@ -54,7 +54,6 @@ __all__ = [
     "NonlinearMode",
     "Plant",
     "channel_name",
-    "example_plant",
     "fe_system_modes",
     "interface_load_rows",
     "table_accelerometers",
@@ -567,42 +566,3 @@ def _band(band: Any) -> tuple[float, float]:
     if not (0 <= lo < hi):
         raise PhysicsError(f"band: expected (fmin, fmax) with 0 <= fmin < fmax, got ({lo:g}, {hi:g})")
     return lo, hi
-
-
-# ------------------------------------------------------------------------- example
-def example_plant(
-    n_modes: int | None = 30, band: tuple[float, float] | None = None, method: str = "auto",
-    radius: float = 0.5, n_accelerometers: int = 4,
-) -> Plant:
-    """The built-in test set-up: example shaker + Mariner-like spacecraft, as a plant.
-
-    System modes from :func:`dynmass.combine_modes` (survey of the shaker with the 500
-    kg fixture, fixture removed, spacecraft Craig-Bampton model on the table) when it
-    is available (``method="auto"`` or ``"combine"``), else from the monolithic FE model
-    ``shaker_fe().join(spacecraft_fe(), {1: 13})`` (``method="fe"``; the specimen's
-    coordinates are rebuilt by :func:`interface_load_rows`).
-
-    Outputs: table DOFs (node 13), coil and body vertical, tank and bus-top
-    translations, ``n_accelerometers`` vertical control accelerometers ``C1..`` on a
-    circle of ``radius`` on the table, the interface loads ``Fx .. Mz``, coil velocity
-    and stroke.
-    """
-    from .. import examples as ex
-
-    ang = 2 * np.pi * np.arange(n_accelerometers) / max(n_accelerometers, 1)
-    acc = table_accelerometers(ex.SHAKER_TABLE, np.c_[radius * np.cos(ang), radius * np.sin(ang), np.zeros_like(ang)])
-    outputs = [*ex.TABLE_DOFS, ex.DRIVE, (ex.SHAKER_BODY, 3), *ex.SPACECRAFT_OUTPUTS]
-    cb = ex.spacecraft()
-    if method not in ("auto", "combine", "fe"):
-        raise InputTypeError(f"method: expected 'auto', 'combine' or 'fe', got {method!r}")
-    from .. import coupling
-
-    combine = getattr(coupling, "combine_modes", None)
-    if method == "combine" or (method == "auto" and combine is not None):
-        if combine is None:  # pragma: no cover - only before dm.combine_modes exists
-            raise InputTypeError("method: dm.combine_modes is not available")
-        model = combine(ex.shaker_survey(), cb, ex.TABLE_DOFS, fixture=ex.survey_fixture())
-        return Plant(model, ex.DRIVE, outputs, channels=acc, band=band, n_modes=n_modes)
-    fe = ex.shaker_fe().join(ex.spacecraft_fe(), {1: 13})
-    return Plant(fe_system_modes(fe), ex.DRIVE, outputs, channels=acc, specimen=cb, interface=ex.TABLE_DOFS,
-                 band=band, n_modes=n_modes)

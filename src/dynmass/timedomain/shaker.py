@@ -33,7 +33,7 @@ from .._validate import as_freq, solve_lines
 from ..errors import InputTypeError, PhysicsError
 from .plant import Label, Plant, find_label, label_list
 
-__all__ = ["Amplifier", "Shaker", "StateSpace", "coupled_state_space", "example_shaker", "ELECTRICAL_CHANNELS"]
+__all__ = ["Amplifier", "Shaker", "StateSpace", "coupled_state_space", "ELECTRICAL_CHANNELS"]
 
 #: outputs added by the electrics: coil current (A), amplifier output voltage (V), drive force (N)
 ELECTRICAL_CHANNELS = ("current", "voltage", "force")
@@ -106,6 +106,7 @@ class Shaker:
 
     Examples
     --------
+    >>> from dynmass.examples.setups import example_shaker
     >>> s = example_shaker()
     >>> round(s.bl * s.amplifier.gain * 10.0 / s.resistance / 1e3)   # kN at 10 V, blocked coil
     833
@@ -131,22 +132,6 @@ class Shaker:
     def electrical_pole(self) -> float:
         """``R / (2 pi L)`` in Hz (inf for a resistive coil)."""
         return np.inf if self.inductance == 0 else self.resistance / (2 * np.pi * self.inductance)
-
-
-def example_shaker(mode: str = "voltage") -> Shaker:
-    """Electrics of the example shaker (160 kN rated, :data:`dynmass.examples.RATED_FORCE`).
-
-    ``Bl = 100 N/A`` (1600 A at the rated force), ``R = 0.03 ohm``, ``L = 80 uH``
-    (electrical pole at 60 Hz), amplifier 25 V/V with 250 V / 2000 A limits (voltage
-    mode) or 200 A/V (current mode).
-    """
-    if mode == "voltage":
-        amp = Amplifier("voltage", gain=25.0, voltage_limit=250.0, current_limit=2000.0)
-    elif mode == "current":
-        amp = Amplifier("current", gain=200.0, voltage_limit=250.0, current_limit=2000.0)
-    else:
-        raise InputTypeError(f"mode: expected 'voltage' or 'current', got {mode!r}")
-    return Shaker(100.0, 0.03, 8.0e-5, amp)
 
 
 @dataclass
@@ -222,6 +207,7 @@ def coupled_state_space(
     --------
     >>> import dynmass as dm
     >>> mm = dm.ModalModel([[1.0]], [0.0], 0.0, gen_mass=10.0, dofs=[(1, 3)])
+    >>> from dynmass.examples.setups import example_shaker
     >>> ss = coupled_state_space(Plant(mm, (1, 3)), example_shaker("current"))
     >>> ss.A.shape, ss.labels[-3:]
     ((2, 2), ('current', 'voltage', 'force'))

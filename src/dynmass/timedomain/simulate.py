@@ -61,17 +61,15 @@ import scipy.optimize
 from .._atomic import atomic_path
 from .._validate import check_allocation
 from ..errors import InputTypeError, PhysicsError, ShapeError
-from ..units import G
 from . import _kernel
-from .control_options import LoopOptions
-from .controller import DriveBlock, Limit, SineController, SineSweep
+from .controller import DriveBlock, SineController
 from .plant import Label, Plant, channel_name, find_label, label_list
 from .shaker import Shaker, StateSpace, coupled_state_space
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray
 
-__all__ = ["Rig", "TimeResult", "simulate", "example_setup", "single_blas_thread"]
+__all__ = ["Rig", "TimeResult", "simulate", "single_blas_thread"]
 
 #: blocks per chunk of precomputed carrier responses / post-pass products
 _CHUNK = 512
@@ -1056,7 +1054,8 @@ def simulate(
     --------
     >>> import dynmass as dm
     >>> from dynmass import timedomain as td
-    >>> plant, shaker = td.example_plant(n_modes=12), td.example_shaker()
+    >>> from dynmass.examples.setups import example_plant, example_shaker
+    >>> plant, shaker = example_plant(n_modes=12), example_shaker()
     >>> ctrl = td.SineController(td.SineSweep(20.0, 22.0, 4.0), 9.81, ["C1", "C2", "C3", "C4"])
     >>> res = td.simulate(plant, shaker, ctrl, fs=2000.0, progress=False, record=["C1", "current"])
     >>> res.status, abs(res.metrics["max_abs_error_db"]) < 0.5
@@ -1169,31 +1168,3 @@ def _simulate(plant: Plant, shaker: Shaker | None, controller: SineController, f
         abort_reason=controller.abort_reason, abort_time=controller.abort_time, abort_freq=controller.abort_freq,
         nonlinear=nl, settings=settings, elapsed=elapsed, grace=controller.grace,
     )
-
-
-def example_setup(
-    f_start: float = 5.0, f_end: float = 100.0, rate: float = 2.0, level_g: float = 1.0, n_modes: int = 30,
-    mode: str = "voltage", limits: bool = True,
-) -> tuple[Plant, Shaker, SineController]:
-    """The built-in closed-loop test: example shaker + spacecraft, 4 control accelerometers, 1 g sweep.
-
-    Control: average of ``C1..C4`` (vertical, on the table at r = 0.5 m), tracking
-    filter over one cycle, compression 0.03 per 10 ms update, delay one block.  Limits
-    (``limits=True``): overturning moment ``My`` at 8 kN m and the oxidiser-tank
-    vertical acceleration at 3 g (notching); monitors: ``Fz`` and both tanks' vertical
-    accelerations.
-    """
-    from .. import examples as ex
-    from .plant import example_plant
-    from .shaker import example_shaker
-
-    plant = example_plant(n_modes=n_modes)
-    shaker = example_shaker(mode)
-    lim: list[Limit] = []
-    if limits:
-        lim = [Limit("My", 8.0e3), Limit((ex.TANK_OX, 3), 3.0 * G)]
-    ctrl = SineController(
-        SineSweep(f_start, f_end, rate), level_g * G, ["C1", "C2", "C3", "C4"], limits=lim,
-        monitor=["Fz", (ex.TANK_OX, 3), (ex.TANK_FUEL, 3)], loop=LoopOptions(compression=0.03, update=0.01, delay=1),
-    )
-    return plant, shaker, ctrl

@@ -23,6 +23,8 @@ def _run_closed_loop(study: ClosedLoopStudy, out: Path, prog: Progress) -> RunRe
     combine_modes = _need("combine_modes")
     import dynmass.timedomain as td
 
+    from ..examples.setups import example_shaker
+
     base = study.base_dir
     m = study.models
     prog("reading the models", 0.02)
@@ -53,7 +55,7 @@ def _run_closed_loop(study: ClosedLoopStudy, out: Path, prog: Progress) -> RunRe
     if el is None:
         electrics = None
     elif el.builtin == "example_shaker":
-        electrics = td.example_shaker(el.amplifier_mode)
+        electrics = example_shaker(el.amplifier_mode)
     else:
         amp = td.Amplifier(el.amplifier_mode, gain=_given(el.amplifier_gain), voltage_limit=el.voltage_limit_v,
                            current_limit=el.current_limit_a)

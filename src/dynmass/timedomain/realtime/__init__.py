@@ -43,7 +43,8 @@ Examples
 --------
 >>> import threading
 >>> from dynmass import timedomain as td
->>> plant, shaker, ctrl = td.example_setup(20.0, 22.0, rate=60.0, n_modes=12, limits=False)
+>>> from dynmass.examples.setups import example_setup
+>>> plant, shaker, ctrl = example_setup(20.0, 22.0, rate=60.0, n_modes=12, limits=False)
 >>> server = HilServer(plant, shaker, fs=2000.0, block=20, channels=ctrl.channels, wait=10.0)
 >>> th = threading.Thread(target=server.run); th.start()
 >>> client = HilController(ctrl.replace(delay=2), server.address, link=LinkOptions(lead=2),
@@ -126,7 +127,8 @@ def run_pair(plant: Plant, shaker: Shaker | None, controller: SineController, fs
     Examples
     --------
     >>> from dynmass import timedomain as td
-    >>> plant, shaker, ctrl = td.example_setup(20.0, 21.0, rate=60.0, n_modes=12, limits=False)
+    >>> from dynmass.examples.setups import example_setup
+    >>> plant, shaker, ctrl = example_setup(20.0, 21.0, rate=60.0, n_modes=12, limits=False)
     >>> srv, res = run_pair(plant, shaker, ctrl.replace(delay=2), 2000.0, lead=2)
     >>> srv.status, res.status, srv.n_blocks
     ('completed', 'completed', 8)

@@ -206,7 +206,8 @@ def pretest_gain(plant: Plant, shaker: Shaker | None, controller: SineController
     Examples
     --------
     >>> from dynmass import timedomain as td
-    >>> plant, shaker, ctrl = td.example_setup(20.0, 30.0, n_modes=12, limits=False)
+    >>> from dynmass.examples.setups import example_setup
+    >>> plant, shaker, ctrl = example_setup(20.0, 30.0, n_modes=12, limits=False)
     >>> pretest_gain(plant, shaker, ctrl) > 0
     True
     """
