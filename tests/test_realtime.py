@@ -1140,6 +1140,24 @@ def test_link_options_replace_the_flat_keywords_with_a_deprecation_warning() -> 
         rt.LinkOptions(timeout=0.0)
 
 
+def test_the_flat_keywords_of_both_option_kinds_warn_alike_at_the_callers_line() -> None:
+    """SineController's option groups and the HIL link options go through one mechanism
+    (``dynmass._legacy``): the same warning text, pointing at the user's call, the same refusals."""
+    ctrl = example_setup(20.0, 21.0, rate=60.0, n_modes=4, limits=False)[2]
+    with pytest.warns(DeprecationWarning) as got:
+        td.SineController(ctrl.sweep, 9.81, ["C1"], compression=0.1)
+        rt.HilController(ctrl, ("127.0.0.1", 9), gain=1.0, lead=3)
+    assert [str(w.message) for w in got] == [
+        "SineController: the flat keywords ['compression'] are deprecated; pass loop=LoopOptions(compression=...) "
+        "instead",
+        "HilController: the flat keywords ['lead'] are deprecated; pass link=LinkOptions(lead=...) instead"]
+    assert {w.filename for w in got} == {__file__}
+    with pytest.raises(InputTypeError, match=r"^link: expected a dm\.timedomain\.realtime\.LinkOptions, got dict$"):
+        rt.HilController(ctrl, ("127.0.0.1", 9), gain=1.0, link={"lead": 3})
+    with pytest.raises(InputTypeError, match=r"^loop: expected a dm\.timedomain\.LoopOptions, got dict$"):
+        td.SineController(ctrl.sweep, 9.81, ["C1"], loop={"compression": 0.1})
+
+
 def test_on_miss_policy_is_one_registry_entry(monkeypatch: pytest.MonkeyPatch) -> None:
     n, ramp = 8, np.arange(1, 9) / 8
     played, good = np.linspace(1.0, 2.0, n), np.full(n, 3.0)

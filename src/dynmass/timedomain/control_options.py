@@ -26,11 +26,10 @@ Examples
 
 from __future__ import annotations
 
-import warnings
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Any
 
-from ..errors import InputTypeError
+from .._legacy import options_from_flat
 
 __all__ = ["GROUPS", "AlarmOptions", "DriveOptions", "EstimatorOptions", "LoopOptions", "groups_from_legacy"]
 
@@ -130,7 +129,8 @@ def groups_from_legacy(owner: str, given: dict[str, Any], legacy: dict[str, Any]
 
     A flat keyword (``compression=0.03``) goes into its group with a
     :class:`DeprecationWarning`; an unknown keyword, a group of the wrong type, or a flat
-    keyword together with its own group is refused.
+    keyword together with its own group is refused (:func:`dynmass._legacy.options_from_flat`,
+    shared with the HIL link options).
 
     Examples
     --------
@@ -140,22 +140,4 @@ def groups_from_legacy(owner: str, given: dict[str, Any], legacy: dict[str, Any]
     ...     groups_from_legacy("SineController", {}, {"compression": 0.03})["loop"].compression
     0.03
     """
-    unknown = sorted(set(legacy) - set(_FIELD_GROUP))
-    if unknown:
-        raise InputTypeError(f"{owner}: unexpected keyword(s) {unknown}")
-    out: dict[str, Any] = {}
-    for group, cls in GROUPS.items():
-        value = given.get(group)
-        if value is not None and not isinstance(value, cls):
-            raise InputTypeError(f"{group}: expected a dm.timedomain.{cls.__name__}, got {type(value).__name__}")
-        flat = {k: v for k, v in legacy.items() if _FIELD_GROUP[k] == group}
-        if flat and value is not None:
-            raise InputTypeError(f"{owner}: give either {group}={cls.__name__}(...) or the keywords {sorted(flat)}, "
-                                 "not both")
-        out[group] = replace(cls(), **flat) if flat else (cls() if value is None else value)
-    if legacy:
-        hint = "; ".join(f"{g}={GROUPS[g].__name__}(" + ", ".join(f"{k}=..." for k in sorted(legacy)
-                         if _FIELD_GROUP[k] == g) + ")" for g in GROUPS if any(_FIELD_GROUP[k] == g for k in legacy))
-        warnings.warn(f"{owner}: the flat keywords {sorted(legacy)} are deprecated; pass {hint} instead",
-                      DeprecationWarning, stacklevel=3)
-    return out
+    return options_from_flat(owner, GROUPS, given, legacy, _FIELD_GROUP, "dm.timedomain")

@@ -26,14 +26,14 @@ array([0.75, 0.5 , 0.25, 0.  ])
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
 
-from ...errors import InputTypeError, PhysicsError
+from ..._legacy import options_from_flat
+from ...errors import PhysicsError
 from ._common import DEFAULT_TIMEOUT, MAX_SPARE, _int, _num
 
 __all__ = ["LINK_FIELDS", "ON_MISS", "ON_MISS_POLICIES", "LinkOptions", "link_from_legacy"]
@@ -104,7 +104,8 @@ def link_from_legacy(owner: str, link: LinkOptions | None, legacy: dict[str, Any
 
     ``legacy`` holds the extra keywords given to ``owner``; the names in ``allowed`` are
     moved into the options with a :class:`DeprecationWarning`; any other name, or flat
-    keywords together with ``link``, is refused.
+    keywords together with ``link``, is refused (:func:`dynmass._legacy.options_from_flat`,
+    shared with the option groups of :class:`~dynmass.timedomain.SineController`).
 
     Examples
     --------
@@ -114,18 +115,8 @@ def link_from_legacy(owner: str, link: LinkOptions | None, legacy: dict[str, Any
     ...     link_from_legacy("HilServer", None, {"window": 8}, ("window",)).window
     8
     """
-    unknown = sorted(set(legacy) - set(allowed))
-    if unknown:
-        raise InputTypeError(f"{owner}: unexpected keyword(s) {unknown}")
-    if link is not None and not isinstance(link, LinkOptions):
-        raise InputTypeError(f"link: expected a LinkOptions, got {type(link).__name__}")
-    if not legacy:
-        return LinkOptions() if link is None else link
-    if link is not None:
-        raise InputTypeError(f"{owner}: give either link=LinkOptions(...) or the keywords {sorted(legacy)}, not both")
-    warnings.warn(f"{owner}: the keywords {sorted(legacy)} are deprecated; pass link=LinkOptions("
-                  + ", ".join(f"{k}=..." for k in sorted(legacy)) + ") instead", DeprecationWarning, stacklevel=3)
-    return LinkOptions(**legacy)
+    return options_from_flat(owner, {"link": LinkOptions}, {"link": link}, legacy, dict.fromkeys(allowed, "link"),
+                             "dm.timedomain.realtime")["link"]
 
 
 # ----------------------------------------------------------------- on_miss policies
