@@ -169,14 +169,31 @@ class _Strict(BaseModel):
 
 
 class _StudyFile(_Strict):
-    """What every study file has: the file it was read from (set by the loader) and its folder."""
+    """What every study file has: its ``kind`` (each kind narrows it to its tag), a ``title`` (each
+    kind gives its default), a ``description``, and the file it was read from (set by the loader).
 
+    A kind's own sections follow these fields; its ``output`` table comes last (pydantic keeps
+    the order of the fields, and the first error of a file is reported in that order)."""
+
+    kind: str
+    title: str
+    description: str = ""
     _path: Path | None = PrivateAttr(default=None)
 
     @property
     def base_dir(self) -> Path:
         """The study file's folder (relative paths in the file are relative to it), else the current folder."""
         return self._path.parent if self._path is not None else Path.cwd()
+
+
+#: a control strategy (the names of :data:`dynmass.channels.STRATEGIES`)
+_Strategy = Literal["average", "max", "min", "weighted", "vector"]
+#: a positive number
+_Positive = Annotated[float, Field(gt=0)]
+#: a level: one value or one per breakpoint
+_Level = _Positive | list[_Positive]
+#: breakpoint frequencies (Hz)
+_Breakpoints = list[_Positive]
 
 
 def _check_dofs(v: Any, name: str) -> Any:
@@ -370,18 +387,36 @@ class AccelerometerSpec(_Strict):
     name: str = ""
 
 
-class SineTestSection(_Strict):
-    """Arguments of :func:`dynmass.sine_test`, units in the keys."""
+class _TestSetUp(_Strict):
+    """The keys every virtual test's section starts with (``[sine_test]``, ``[random_test]``, the
+    sine test of a ``cla`` study): where the shaker drives the specimen, and how it is controlled
+    (control DOFs or accelerometers, the strategy and its weights).  The DOF strings are checked
+    first; :meth:`_need_control` is called by each kind where its checks ask for it."""
 
     interface: DofSpec
     drive: DofSpec
     control: DofSpec | None = None
     accelerometers: list[AccelerometerSpec] | None = None
-    strategy: Literal["average", "max", "min", "weighted", "vector"] = "average"
+    strategy: _Strategy = "average"
     weights: list[float] | None = None
-    level_g: Annotated[float, Field(gt=0)] | list[Annotated[float, Field(gt=0)]] | None = None
-    level_ms2: Annotated[float, Field(gt=0)] | list[Annotated[float, Field(gt=0)]] | None = None
-    level_freq_hz: list[Annotated[float, Field(gt=0)]] | None = None
+
+    @model_validator(mode="after")
+    def _check_set_up(self) -> _TestSetUp:
+        for nm in ("interface", "drive", "control"):
+            _check_dofs(getattr(self, nm), nm)
+        return self
+
+    def _need_control(self) -> None:
+        if self.control is None and not self.accelerometers:
+            raise ValueError("give control DOFs or accelerometers")
+
+
+class SineTestSection(_TestSetUp):
+    """Arguments of :func:`dynmass.sine_test`, units in the keys."""
+
+    level_g: _Level | None = None
+    level_ms2: _Level | None = None
+    level_freq_hz: _Breakpoints | None = None
     a_max_g: Annotated[float, Field(gt=0)] | None = None
     a_max_ms2: Annotated[float, Field(gt=0)] | None = None
     v_max_ms: Annotated[float, Field(gt=0)] | None = None
@@ -392,13 +427,10 @@ class SineTestSection(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> SineTestSection:
-        for nm in ("interface", "drive", "control"):
-            _check_dofs(getattr(self, nm), nm)
         self._level_ok(self.level_g, self.level_ms2, self.level_freq_hz)
         if self.a_max_g is not None and self.a_max_ms2 is not None:
             raise ValueError("give at most one of a_max_g or a_max_ms2")
-        if self.control is None and not self.accelerometers:
-            raise ValueError("give control DOFs or accelerometers")
+        self._need_control()
         return self
 
     @staticmethod
@@ -444,7 +476,6 @@ class SineTestStudy(_StudyFile):
 
     kind: Literal["sine_test"]
     title: str = "Virtual sine test"
-    description: str = ""
     models: SineModels
     frequency: FrequencyGrid | None = None
     sine_test: SineTestSection
@@ -477,17 +508,11 @@ def _given_float(v: float | None) -> float:
     return v
 
 
-class RandomTestSection(_Strict):
+class RandomTestSection(_TestSetUp):
     """A virtual random test (:func:`dynmass.random_test`): the set-up as ``[sine_test]``,
     the level a published one (``standard``, :func:`dynmass.standard_level`) or
     breakpoints ``asd_g2_hz`` (g^2/Hz) at ``asd_freq_hz`` (Hz, log-log between them)."""
 
-    interface: DofSpec
-    drive: DofSpec
-    control: DofSpec | None = None
-    accelerometers: list[AccelerometerSpec] | None = None
-    strategy: Literal["average", "max", "min", "weighted", "vector"] = "average"
-    weights: list[float] | None = None
     standard: str | None = None
     asd_g2_hz: list[Annotated[float, Field(gt=0)]] | None = None
     asd_freq_hz: list[Annotated[float, Field(gt=0)]] | None = None
@@ -496,16 +521,13 @@ class RandomTestSection(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> RandomTestSection:
-        for nm in ("interface", "drive", "control"):
-            _check_dofs(getattr(self, nm), nm)
         if (self.standard is None) == (self.asd_g2_hz is None):
             raise ValueError("give exactly one of standard (e.g. 'gevs-workmanship') or asd_g2_hz with asd_freq_hz")
         if self.asd_g2_hz is not None and (self.asd_freq_hz is None or len(self.asd_freq_hz) != len(self.asd_g2_hz)):
             raise ValueError("asd_g2_hz needs asd_freq_hz breakpoints of the same length")
         if self.asd_g2_hz is None and self.asd_freq_hz is not None:
             raise ValueError("asd_freq_hz goes with asd_g2_hz (breakpoints in g^2/Hz)")
-        if self.control is None and not self.accelerometers:
-            raise ValueError("give control DOFs or accelerometers")
+        self._need_control()
         return self
 
     def level(self) -> Any:
@@ -522,7 +544,6 @@ class RandomTestStudy(_StudyFile):
 
     kind: Literal["random_test"]
     title: str = "Virtual random vibration test"
-    description: str = ""
     models: SineModels
     frequency: FrequencyGrid
     random_test: RandomTestSection
@@ -614,7 +635,6 @@ class FlightStudy(_StudyFile):
 
     kind: Literal["flight"]
     title: str = "Flight forcing functions"
-    description: str = ""
     models: FlightModels
     measurement: Measurement
     flight: FlightSection
@@ -683,10 +703,10 @@ class ControllerSection(_Strict):
     """Arguments of :class:`dynmass.timedomain.SineController` (units in the keys)."""
 
     control: DofSpec | list[str] | str
-    level_g: Annotated[float, Field(gt=0)] | list[Annotated[float, Field(gt=0)]] | None = None
-    level_ms2: Annotated[float, Field(gt=0)] | list[Annotated[float, Field(gt=0)]] | None = None
-    level_freq_hz: list[Annotated[float, Field(gt=0)]] | None = None
-    strategy: Literal["average", "max", "min", "weighted", "vector"] = "average"
+    level_g: _Level | None = None
+    level_ms2: _Level | None = None
+    level_freq_hz: _Breakpoints | None = None
+    strategy: _Strategy = "average"
     weights: list[float] | None = None
     estimator: Literal["tracking", "peak", "rms", "average"] = "tracking"
     compression: Annotated[float, Field(gt=0)] = 0.05
@@ -738,7 +758,6 @@ class ClosedLoopStudy(_StudyFile):
 
     kind: Literal["closed_loop"]
     title: str = "Closed-loop sine test simulation"
-    description: str = ""
     models: SineModels
     plant: PlantSection
     electrics: Electrics | None = None
@@ -837,16 +856,10 @@ class EquivalentSineSection(_Strict):
         return f
 
 
-class CLASineTestSection(_Strict):
+class CLASineTestSection(_TestSetUp):
     """The sine test set from the CLA: level = the equivalent sine, notch limits = ``limit_factor`` x the
     CLA interface loads on ``limit_channels``; other keys as ``[sine_test]`` of a sine_test study."""
 
-    interface: DofSpec
-    drive: DofSpec
-    control: DofSpec | None = None
-    accelerometers: list[AccelerometerSpec] | None = None
-    strategy: Literal["average", "max", "min", "weighted", "vector"] = "average"
-    weights: list[float] | None = None
     body: int | None = None
     capability: Capability | None = None
     limit_channels: Annotated[list[Literal["Fx", "Fy", "Fz", "Mx", "My", "Mz"]], Field(min_length=1)] = [
@@ -856,10 +869,7 @@ class CLASineTestSection(_Strict):
 
     @model_validator(mode="after")
     def _c(self) -> CLASineTestSection:
-        for nm in ("interface", "drive", "control"):
-            _check_dofs(getattr(self, nm), nm)
-        if self.control is None and not self.accelerometers:
-            raise ValueError("give control DOFs or accelerometers")
+        self._need_control()
         if len(set(self.limit_channels)) != len(self.limit_channels):
             raise ValueError(f"limit_channels: each channel once, got {self.limit_channels}")
         twice = [lim.channel for lim in self.limits if lim.channel in self.limit_channels]
@@ -895,7 +905,6 @@ class CLAStudy(_StudyFile):
 
     kind: Literal["cla"]
     title: str = "Coupled loads analysis and the sine test set from it"
-    description: str = ""
     models: CLAModels
     measurement: Measurement
     flight: FlightSection
