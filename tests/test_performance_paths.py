@@ -20,10 +20,7 @@ import pytest
 from dynmass import timedomain as td
 from dynmass.errors import PhysicsError
 from dynmass.examples.setups import example_setup
-
-
-def rel(a, b):
-    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+from dynmass.testing import assert_frf_close
 
 
 def closed_loop_case():
@@ -55,16 +52,16 @@ def test_closed_loop_fast_path_equals_general_block_step():
     y_ref = np.hstack(ys)
     idx = [res.labels.index(c) for c in chans]
     assert res.data.shape[1] == y_ref.shape[1]
-    assert rel(res.data[idx], y_ref) < 1e-12
-    assert rel(res.drive, np.hstack(us)) < 1e-12
+    assert_frf_close(res.data[idx], y_ref, rtol=1e-12, per_line=False)
+    assert_frf_close(res.drive, np.hstack(us), rtol=1e-12, per_line=False)
     for key in ("amplitude", "control", "command", "drive"):
-        assert rel(fast_updates[key], ctrl.records[key]) < 1e-12, key
+        assert_frf_close(fast_updates[key], ctrl.records[key], rtol=1e-12, per_line=False)
     # the history channels the loop did not compute (current, voltage, ...) are rebuilt
     # from the stored block states: check one against the general step of a fresh rig
     rig2 = td.Rig(plant, shaker, fs, ctrl.block_length(fs))
     n = rig2.n
     cur = np.hstack([rig2.advance(res.drive[s : s + n], ["current"])[0] for s in range(0, res.drive.size, n)])
-    assert rel(res.data[res.labels.index("current")], cur) < 1e-12
+    assert_frf_close(res.data[res.labels.index("current")], cur, rtol=1e-12, per_line=False)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
