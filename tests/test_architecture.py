@@ -60,5 +60,33 @@ def test_the_example_set_up_is_loaded_only_when_asked_for() -> None:
         "assert td.example_plant is setups.example_plant and td.example_shaker is setups.example_shaker\n"
         "assert 'example_setup' in dir(td) and 'setups' in dir(ex)\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=None, check=False)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+
+
+def test_the_io_shims_load_the_moved_names_only_when_asked_for() -> None:
+    """``dynmass.io.study``, ``io.run`` and ``io.export`` keep the names that moved to ``workflows`` and
+    ``examples`` (one release) without importing those layers: the contract has no ignored import."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, dynmass.io.study, dynmass.io.run, dynmass.io.export\n"
+        "assert not [m for m in sys.modules if m.startswith(('dynmass.workflows', 'dynmass.examples'))]\n"
+        "from dynmass.io import study, run, export\n"
+        "from dynmass.workflows import schema, load, run as wrun\n"
+        "from dynmass.examples import export as ex\n"
+        "assert study.Study is schema.Study and study.load_study is load.load_study and study.G is schema.G\n"
+        "assert run.run_study is wrun.run_study and run.RunResult is wrun.RunResult\n"
+        "assert export.export_examples is ex.export_examples and export.SETS is ex.SETS\n"
+        "for mod in (study, run, export):\n"
+        "    assert all(hasattr(mod, n) for n in mod.__all__), mod\n"
+        "    try:\n"
+        "        mod.no_such_name\n"
+        "    except AttributeError:\n"
+        "        pass\n"
+        "    else:\n"
+        "        raise AssertionError(mod)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr

@@ -1,10 +1,13 @@
 """Moved to :mod:`dynmass.workflows` (``schema``, ``load``); this module is kept so old
-imports work."""
+imports work.
 
+Its names are looked up by module name on first use (as :mod:`dynmass.io` does for
+``load_study``), so importing ``dynmass.io`` or this shim imports nothing above the file
+formats until a moved name is asked for.
+"""
+
+import importlib
 from typing import Any
-
-from ..workflows.load import load_study, parse_study, study_text
-from ..workflows.schema import ClosedLoopStudy, FlightStudy, FrequencyGrid, ModelRef, SineTestStudy, Study, parse_dofs
 
 __all__ = [
     "Study",
@@ -19,12 +22,13 @@ __all__ = [
     "study_text",
 ]
 
+#: where the names of the former module live now
+_MOVED_TO = ("dynmass.workflows.schema", "dynmass.workflows.load")
+
 
 def __getattr__(name: str) -> Any:
-    """The other names of the former module (``G``, the section models, private helpers)."""
-    from ..workflows import load, schema
-
-    for module in (schema, load):
+    """The names of the former module (the study models, the loader, ``G``, private helpers)."""
+    for module in map(importlib.import_module, _MOVED_TO):
         if name in vars(module):
             return vars(module)[name]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
