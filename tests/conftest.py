@@ -38,3 +38,14 @@ def shaker_survey():  # -> dm.examples.RatedShaker
 def survey_fixture() -> dm.RigidBody:
     """The rigid survey fixture of the example shaker: ``dm.examples.survey_fixture()``."""
     return dm.examples.survey_fixture()
+
+
+# the example spacecraft as FE and its Craig-Bampton model on the base (test_models, test_frf)
+@pytest.fixture(scope="module")
+def sc_fe():
+    return dm.examples.spacecraft_fe()
+
+
+@pytest.fixture(scope="module")
+def sc_cb(sc_fe):
+    return sc_fe.craig_bampton(dm.dofs(1, "123456"))
