@@ -495,6 +495,8 @@ class SineController:
         The flat keywords of earlier releases (``compression=0.03``, ``drive0=1.0``, ...):
         accepted for one release with a :class:`DeprecationWarning`.
 
+    Notes
+    -----
     Every setting is also an attribute (``ctrl.compression``, ``ctrl.drive0``, ...).
 
     Examples
