@@ -8,6 +8,8 @@ named stages (issue 15).
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "dynmass"
@@ -46,13 +48,16 @@ def test_the_check_finds_a_long_function(tmp_path: Path) -> None:
     assert long_functions(tmp_path) == [f"long.py:1 too_long ({MAX_LINES + 1} lines)"]
 
 
+def _in_a_fresh_interpreter(code: str) -> None:
+    """Run ``code`` in a new Python (nothing of dynmass imported yet); fail with its traceback."""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+
+
 def test_the_example_set_up_is_loaded_only_when_asked_for() -> None:
     """``dm.timedomain`` keeps the names of the example set-up that moved to the examples layer
     (``examples/setups.py``) without importing it; ``dm.examples`` loads it on first use too."""
-    import subprocess
-    import sys
-
-    code = (
+    _in_a_fresh_interpreter(
         "import sys, dynmass.timedomain as td, dynmass.examples as ex\n"
         "assert 'dynmass.examples.setups' not in sys.modules\n"
         "from dynmass.examples import setups\n"
@@ -60,17 +65,12 @@ def test_the_example_set_up_is_loaded_only_when_asked_for() -> None:
         "assert td.example_plant is setups.example_plant and td.example_shaker is setups.example_shaker\n"
         "assert 'example_setup' in dir(td) and 'setups' in dir(ex)\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
-    assert done.returncode == 0, done.stderr
 
 
 def test_the_io_shims_load_the_moved_names_only_when_asked_for() -> None:
     """``dynmass.io.study``, ``io.run`` and ``io.export`` keep the names that moved to ``workflows`` and
     ``examples`` (one release) without importing those layers: the contract has no ignored import."""
-    import subprocess
-    import sys
-
-    code = (
+    _in_a_fresh_interpreter(
         "import sys, dynmass.io.study, dynmass.io.run, dynmass.io.export\n"
         "assert not [m for m in sys.modules if m.startswith(('dynmass.workflows', 'dynmass.examples'))]\n"
         "from dynmass.io import study, run, export\n"
@@ -88,5 +88,3 @@ def test_the_io_shims_load_the_moved_names_only_when_asked_for() -> None:
         "    else:\n"
         "        raise AssertionError(mod)\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
-    assert done.returncode == 0, done.stderr
