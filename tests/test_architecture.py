@@ -8,6 +8,8 @@ named stages (issue 15).
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "dynmass"
@@ -44,3 +46,45 @@ def test_the_check_finds_a_long_function(tmp_path: Path) -> None:
     text = f"def too_long():\n{body}\n\n\ndef documented():\n{doc}    pass\n"
     (tmp_path / "long.py").write_text(text, encoding="utf-8")
     assert long_functions(tmp_path) == [f"long.py:1 too_long ({MAX_LINES + 1} lines)"]
+
+
+def _in_a_fresh_interpreter(code: str) -> None:
+    """Run ``code`` in a new Python (nothing of dynmass imported yet); fail with its traceback."""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+
+
+def test_the_example_set_up_is_loaded_only_when_asked_for() -> None:
+    """``dm.timedomain`` keeps the names of the example set-up that moved to the examples layer
+    (``examples/setups.py``) without importing it; ``dm.examples`` loads it on first use too."""
+    _in_a_fresh_interpreter(
+        "import sys, dynmass.timedomain as td, dynmass.examples as ex\n"
+        "assert 'dynmass.examples.setups' not in sys.modules\n"
+        "from dynmass.examples import setups\n"
+        "assert td.example_setup is ex.example_setup is setups.example_setup\n"
+        "assert td.example_plant is setups.example_plant and td.example_shaker is setups.example_shaker\n"
+        "assert 'example_setup' in dir(td) and 'setups' in dir(ex)\n"
+    )
+
+
+def test_the_io_shims_load_the_moved_names_only_when_asked_for() -> None:
+    """``dynmass.io.study``, ``io.run`` and ``io.export`` keep the names that moved to ``workflows`` and
+    ``examples`` (one release) without importing those layers: the contract has no ignored import."""
+    _in_a_fresh_interpreter(
+        "import sys, dynmass.io.study, dynmass.io.run, dynmass.io.export\n"
+        "assert not [m for m in sys.modules if m.startswith(('dynmass.workflows', 'dynmass.examples'))]\n"
+        "from dynmass.io import study, run, export\n"
+        "from dynmass.workflows import schema, load, run as wrun\n"
+        "from dynmass.examples import export as ex\n"
+        "assert study.Study is schema.Study and study.load_study is load.load_study and study.G is schema.G\n"
+        "assert run.run_study is wrun.run_study and run.RunResult is wrun.RunResult\n"
+        "assert export.export_examples is ex.export_examples and export.SETS is ex.SETS\n"
+        "for mod in (study, run, export):\n"
+        "    assert all(hasattr(mod, n) for n in mod.__all__), mod\n"
+        "    try:\n"
+        "        mod.no_such_name\n"
+        "    except AttributeError:\n"
+        "        pass\n"
+        "    else:\n"
+        "        raise AssertionError(mod)\n"
+    )

@@ -20,14 +20,12 @@ from scipy.signal import cont2discrete, dlsim
 import dynmass as dm
 from dynmass import timedomain as td
 from dynmass.errors import InputTypeError, LabelError, PhysicsError, ShapeError
+from dynmass.examples.setups import example_plant, example_setup, example_shaker
+from dynmass.testing import assert_frf_close
 
 EX = dm.examples
 CTRL = ["C1", "C2", "C3", "C4"]
 TANKS = [(EX.TANK_OX, 3), (EX.TANK_FUEL, 3)]
-
-
-def rel(a, b):
-    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
 
 
 @pytest.fixture(scope="module")
@@ -38,19 +36,19 @@ def fe():
 @pytest.fixture(scope="module")
 def plant_fe():
     """All 60 modes of the monolithic FE model (interface loads rebuilt from the CB model)."""
-    return td.example_plant(n_modes=None, method="fe")
+    return example_plant(n_modes=None, method="fe")
 
 
 @pytest.fixture(scope="module")
 def plant_cm():
     """All system modes from dm.combine_modes."""
-    return td.example_plant(n_modes=None, method="combine")
+    return example_plant(n_modes=None, method="combine")
 
 
 @pytest.fixture(scope="module")
 def plant20():
     """Modes up to ~70 Hz: fine at fs = 1 kHz for bands below 50 Hz."""
-    return td.example_plant(n_modes=20)
+    return example_plant(n_modes=20)
 
 
 def small_plant(n_modes: int = 4):
@@ -73,10 +71,10 @@ def test_plant_frf_equals_monolithic_fe(which, fe, request):
     out = [lab for lab in p.labels if isinstance(lab, tuple)]
     ref = fe.accelerance(f, out, [EX.DRIVE]).data[:, :, 0]
     h = p.frequency_response(f, out)
-    assert rel(h, ref) < 1e-6
+    assert_frf_close(h, ref, rtol=1e-6, per_line=False)
     # the state-space path (what the time domain uses) equals the modal path
     ss = td.coupled_state_space(p)
-    assert rel(ss.frequency_response(f, out), h) < 1e-9
+    assert_frf_close(ss.frequency_response(f, out), h, rtol=1e-9, per_line=False)
 
 
 @pytest.mark.parametrize("which", ["plant_fe", "plant_cm"])
@@ -87,7 +85,7 @@ def test_interface_loads_equal_craig_bampton_interface_force(which, fe, request)
     ref = EX.spacecraft().interface_force(f, a_int)  # S2(w) a_interface (Eq. 12)
     h = p.frequency_response(f, list(td.FORCE_CHANNELS))
     for j in (0, 2, 4):  # Fx, Fz, My (the others vanish by symmetry)
-        assert rel(h[:, j], ref[:, j]) < 1e-6
+        assert_frf_close(h[:, j], ref[:, j], rtol=1e-6, per_line=False)
 
 
 def test_plant_equals_sine_test_unit_drive(plant_cm):
@@ -102,18 +100,18 @@ def test_plant_equals_sine_test_unit_drive(plant_cm):
                      res.recovered[:, [0, 2, 5, 8]]]) / res.drive_force[:, None]
     h = plant_cm.frequency_response(f, labs)
     for j in range(len(labs)):
-        assert rel(h[:, j], ref[:, j]) < 1e-6, labs[j]
+        assert_frf_close(h[:, j], ref[:, j], rtol=1e-6, per_line=False)
 
 
 def test_interface_load_rows_from_combined_modes_match_reconstruction(plant_fe, plant_cm):
     f = np.geomspace(3.0, 150.0, 40)
-    assert rel(plant_fe.frequency_response(f, ["Fz", "My"]), plant_cm.frequency_response(f, ["Fz", "My"])) < 1e-6
+    assert_frf_close(plant_fe.frequency_response(f, ["Fz", "My"]), plant_cm.frequency_response(f, ["Fz", "My"]), rtol=1e-6, per_line=False)
 
 
 def test_truncation_keeps_band_and_damping_scale():
-    p = td.example_plant(n_modes=None, band=(10.0, 50.0))
+    p = example_plant(n_modes=None, band=(10.0, 50.0))
     assert np.all((p.freq >= 10) & (p.freq <= 50)) and p.n_modes == int(np.sum((p.freq >= 10) & (p.freq <= 50)))
-    full = td.example_plant(n_modes=None)
+    full = example_plant(n_modes=None)
     assert p.n_modes == int(np.count_nonzero((full.freq >= 10) & (full.freq <= 50)))
     s = full.scaled_damping(0.5)
     assert np.allclose(s.damping, 0.5 * full.damping) and np.allclose(s.zeta, 0.5 * full.zeta)
@@ -126,16 +124,16 @@ def test_coil_velocity_and_stroke_outputs(plant_fe, fe):
     a = fe.accelerance(f, [EX.DRIVE], [EX.DRIVE]).data[:, 0, 0]
     w = 2 * np.pi * f
     h = plant_fe.frequency_response(f, ["coil_velocity", "stroke"])
-    assert rel(h[:, 0], a / (1j * w)) < 1e-6
-    assert rel(h[:, 1], -a / w**2) < 1e-6
+    assert_frf_close(h[:, 0], a / (1j * w), rtol=1e-6, per_line=False)
+    assert_frf_close(h[:, 1], -a / w**2, rtol=1e-6, per_line=False)
 
 
 def test_virtual_accelerometer_rigid_kinematics(plant_fe):
     f = np.array([12.0, 31.0])
     h = plant_fe.frequency_response(f, ["C1", "C2", (13, 3), (13, 4), (13, 5)])
     # C1 at (0.5, 0, 0), C2 at (0, 0.5, 0): a_z + alpha_x y - alpha_y x
-    assert rel(h[:, 0], h[:, 2] - 0.5 * h[:, 4]) < 1e-12
-    assert rel(h[:, 1], h[:, 2] + 0.5 * h[:, 3]) < 1e-12
+    assert_frf_close(h[:, 0], h[:, 2] - 0.5 * h[:, 4], rtol=1e-12, per_line=False)
+    assert_frf_close(h[:, 1], h[:, 2] + 0.5 * h[:, 3], rtol=1e-12, per_line=False)
 
 
 # ============================================================================= electrics
@@ -150,25 +148,25 @@ def test_voltage_mode_electrics_closed_form(plant_fe, fe, inductance):
     cur = sh.amplifier.gain / z
     ss = td.coupled_state_space(plant_fe, sh)
     h = ss.frequency_response(f, [(13, 3), (201, 3), "current", "force", "voltage"])
-    assert rel(h[:, 2], cur) < 1e-6
-    assert rel(h[:, 3], sh.bl * cur) < 1e-6
-    assert rel(h[:, 0], acc[:, 0] * sh.bl * cur) < 1e-6
-    assert rel(h[:, 1], acc[:, 1] * sh.bl * cur) < 1e-6
+    assert_frf_close(h[:, 2], cur, rtol=1e-6, per_line=False)
+    assert_frf_close(h[:, 3], sh.bl * cur, rtol=1e-6, per_line=False)
+    assert_frf_close(h[:, 0], acc[:, 0] * sh.bl * cur, rtol=1e-6, per_line=False)
+    assert_frf_close(h[:, 1], acc[:, 1] * sh.bl * cur, rtol=1e-6, per_line=False)
     assert np.allclose(h[:, 4], sh.amplifier.gain)
 
 
 def test_current_mode_electrics_closed_form(plant_fe, fe):
-    sh = td.example_shaker("current")
+    sh = example_shaker("current")
     f = np.geomspace(2.0, 200.0, 30)
     w = 2 * np.pi * f
     acc = fe.accelerance(f, [(13, 3), EX.DRIVE], [EX.DRIVE]).data[:, :, 0]
     g = sh.amplifier.gain
     ss = td.coupled_state_space(plant_fe, sh)
     h = ss.frequency_response(f, [(13, 3), "current", "voltage"])
-    assert rel(h[:, 0], g * sh.bl * acc[:, 0]) < 1e-6
+    assert_frf_close(h[:, 0], g * sh.bl * acc[:, 0], rtol=1e-6, per_line=False)
     assert np.allclose(h[:, 1], g)
     volt = g * (sh.resistance + 1j * w * sh.inductance + sh.bl**2 * acc[:, 1] / (1j * w))
-    assert rel(h[:, 2], volt) < 1e-6
+    assert_frf_close(h[:, 2], volt, rtol=1e-6, per_line=False)
 
 
 def test_reaction_dof_makes_force_pair(fe):
@@ -177,17 +175,17 @@ def test_reaction_dof_makes_force_pair(fe):
     f = np.geomspace(3.0, 100.0, 20)
     a = fe.accelerance(f, [(13, 3), EX.DRIVE, (11, 3)], [EX.DRIVE, (11, 3)]).data
     ref = a[:, 0, 0] - a[:, 0, 1]
-    assert rel(p.frequency_response(f, [(13, 3)])[:, 0], ref) < 1e-6
+    assert_frf_close(p.frequency_response(f, [(13, 3)])[:, 0], ref, rtol=1e-6, per_line=False)
     w = 2 * np.pi * f
     vrel = (a[:, 1, 0] - a[:, 1, 1] - a[:, 2, 0] + a[:, 2, 1]) / (1j * w)
-    assert rel(p.frequency_response(f, ["coil_velocity"])[:, 0], vrel) < 1e-6
+    assert_frf_close(p.frequency_response(f, ["coil_velocity"])[:, 0], vrel, rtol=1e-6, per_line=False)
 
 
 # ======================================================================= discretisation
 def test_block_stepping_is_exact_against_an_ode_solver():
     """Exact ZOH discretisation: the rig over several blocks vs solve_ivp of x' = A x + B w."""
     p = small_plant(3)
-    sh = td.example_shaker()
+    sh = example_shaker()
     fs, n = 2000.0, 12
     rig = td.Rig(p, sh, fs, n)
     rng = np.random.default_rng(1)
@@ -211,12 +209,12 @@ def test_block_stepping_is_exact_against_an_ode_solver():
     xs = np.array(xs)
     idx = rig.indices([(13, 3), "current"])
     yref = xs @ ss.C[idx].T + w[:, None] * ss.D[idx][None, :]
-    assert rel(y.T, yref) < 1e-7
+    assert_frf_close(y.T, yref, rtol=1e-7, per_line=False)
 
 
 def test_block_stepping_equals_scipy_dlsim_and_fast_path():
     p = small_plant(6)
-    sh = td.example_shaker("current")
+    sh = example_shaker("current")
     fs, n = 1000.0, 20
     rig = td.Rig(p, sh, fs, n)
     ss = rig.ss
@@ -229,17 +227,17 @@ def test_block_stepping_equals_scipy_dlsim_and_fast_path():
     chans = [(13, 3), (201, 3), "current"]
     y_gen = np.hstack([rig.advance(amps[k] * car[k], chans) for k in range(8)])
     idx = rig.indices(chans)
-    assert rel(y_gen.T, yref[:, idx]) < 1e-10
+    assert_frf_close(y_gen.T, yref[:, idx], rtol=1e-10, per_line=False)
     rig.reset()
     rig.prepare_carrier(car, chans)
     y_fast = np.hstack([rig.advance(amps[k] * car[k], chans, amplitude=amps[k], block=k) for k in range(8)])
-    assert rel(y_fast, y_gen) < 1e-12
+    assert_frf_close(y_fast, y_gen, rtol=1e-12, per_line=False)
 
 
 def test_discrete_frequency_response_is_the_steady_state(plant20):
     """Started on the discrete steady state, the rig's response to a sampled sine is exactly
     ``Re(H_zoh e^{i w t})`` from the first sample; H_zoh ~ H continuous for fs >> f."""
-    sh = td.example_shaker()
+    sh = example_shaker()
     fs, n, f0 = 1000.0, 50, 23.0
     rig = td.Rig(plant20, sh, fs, n)
     d = rig._disc
@@ -251,7 +249,7 @@ def test_discrete_frequency_response_is_the_steady_state(plant20):
     y = np.hstack([rig.advance(u[i * n : (i + 1) * n], ["C1", "Fz", "current"]) for i in range(6)])
     h = rig.discrete_frequency_response([f0], ["C1", "Fz", "current"])[0]
     model = np.real(-1j * h[:, None] * np.exp(2j * np.pi * f0 * k / fs)[None, :])
-    assert rel(y, model) < 1e-10
+    assert_frf_close(y, model, rtol=1e-10, per_line=False)
     hc = rig.frequency_response([f0], ["C1", "Fz", "current"])[0]
     # the hold: half a sample of delay and sinc droop, plus the images at fs +- f aliased
     assert np.allclose(np.abs(h), np.abs(hc), rtol=2e-2)
@@ -271,7 +269,7 @@ def test_sweep_time_and_phase_continuity():
         t = np.linspace(0, s.duration, 20001)
         th = s.phase(t)
         fnum = np.gradient(th, t, edge_order=2) / (2 * np.pi)
-        assert rel(fnum[1:-1], s.freq(t)[1:-1]) < 1e-6
+        assert_frf_close(fnum[1:-1], s.freq(t)[1:-1], rtol=1e-6, per_line=False)
         assert th[0] == 0.0
     # the controller's blocks are phase-continuous: concatenated drive == a sin(theta(t_k))
     ctrl = td.SineController(td.SineSweep(20.0, 22.0, 30.0), 1.0, (1, 3), loop=td.LoopOptions(compression=0.0001, update=0.013), drive=td.DriveOptions(drive0=0.7), alarms=td.AlarmOptions(alarm_db=None, abort_db=None))
@@ -359,7 +357,7 @@ def test_integral_update_with_delay_stability_limit_in_closed_loop(delay):
 
 
 def test_aggressive_compression_with_delay_oscillates_gentle_does_not(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     res = {}
     for name, c in (("gentle", 0.03), ("aggressive", 0.6)):
         ctrl = td.SineController(td.SineDwell(22.0, 4.0), 9.81, CTRL, loop=td.LoopOptions(compression=c, delay=2), drive=td.DriveOptions(start_db=-3.0), alarms=td.AlarmOptions(abort_db=None, alarm_db=None, grace=0.0))
@@ -383,7 +381,7 @@ def test_slow_sweep_consistency_with_frequency_domain(plant_cm):
     """
     plant20 = plant_cm
     fs = 4000.0
-    sh = td.example_shaker()
+    sh = example_shaker()
     ctrl = td.SineController(td.SineSweep(36.0, 44.0, 0.5), 9.81, CTRL, monitor=["Fz", "My", *TANKS], loop=td.LoopOptions(compression=0.03), alarms=td.AlarmOptions(abort_db=None))
     res = td.simulate(plant20, sh, ctrl, fs=fs, progress=False)
     assert res.status == "completed"
@@ -426,7 +424,7 @@ def test_slow_sweep_consistency_with_frequency_domain(plant_cm):
 
 
 def test_notching_holds_limit_channel(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     lim = td.Limit((EX.TANK_OX, 3), 14.0)
     ctrl = td.SineController(td.SineSweep(37.0, 44.0, 1.0), 9.81, CTRL, limits=[lim], loop=td.LoopOptions(compression=0.05), alarms=td.AlarmOptions(abort_db=None))
     res = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False)
@@ -445,7 +443,7 @@ def test_notching_holds_limit_channel(plant20):
 
 
 def test_abort_ramps_the_drive_down(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     lim = td.Limit((EX.TANK_OX, 3), 8.0, notch=False, abort_db=1.0)
     ctrl = td.SineController(td.SineSweep(26.0, 34.0, 2.0), 9.81, CTRL, limits=[lim], drive=td.DriveOptions(shutdown=0.3))
     res = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False, record="all")
@@ -487,7 +485,7 @@ def test_current_mode_voltage_limiter_holds_the_limit():
     """A current amplifier with a voltage limit: the limiter gain ramps over the start of
     a block (a step of the current would put L di/dt spikes into the limited voltage), so
     the voltage stays within the limit and the control falls short only where it must."""
-    plant, sh, ctrl = td.example_setup(20.0, 60.0, rate=8.0, n_modes=30, limits=False)
+    plant, sh, ctrl = example_setup(20.0, 60.0, rate=8.0, n_modes=30, limits=False)
     ctrl = ctrl.replace(abort_db=None, alarm_db=None)
     free = td.simulate(plant, sh.replace(amplifier=td.Amplifier("current", 200.0)), ctrl, 5000.0, progress=False,
                        record=["voltage"])
@@ -512,17 +510,17 @@ def test_current_mode_voltage_limiter_holds_the_limit():
 
 
 def test_current_mode_voltage_channel_includes_l_di_dt(plant20):
-    sh = td.example_shaker("current")
+    sh = example_shaker("current")
     ctrl = td.SineController(td.SineDwell(35.0, 0.6), 9.81, CTRL, loop=td.LoopOptions(compression=0.02), drive=td.DriveOptions(drive0=0.05))
     res = td.simulate(plant20, sh, ctrl, fs=2000.0, progress=False, record="all")
     i, v, vel = res["current"], res["voltage"], res["coil_velocity"]
     ext = np.r_[0.0, 0.0, i]
     didt = (3 * ext[2:] - 4 * ext[1:-1] + ext[:-2]) * 2000.0 / 2
-    assert rel(v, sh.resistance * i + sh.bl * vel + sh.inductance * didt) < 1e-9
+    assert_frf_close(v, sh.resistance * i + sh.bl * vel + sh.inductance * didt, rtol=1e-9, per_line=False)
 
 
 def test_history_equals_loop_outputs_and_decimation(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     ctrl = td.SineController(td.SineSweep(20.0, 21.0, 6.0), 9.81, CTRL, monitor=["Fz"])
     a = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False, record="all")
     b = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False, record=["C1", "Fz", (13, 3)], decimate=5)
@@ -537,11 +535,11 @@ def test_history_equals_loop_outputs_and_decimation(plant20):
         y = rig.advance(blk.samples, list(ctrl.channels))
         out.append(y[0])
         blk = ctrl.step(y)
-    assert rel(np.concatenate(out), a["C1"]) < 1e-12
+    assert_frf_close(np.concatenate(out), a["C1"], rtol=1e-12, per_line=False)
 
 
 def test_nonlinear_softening_mode_shifts_the_resonance(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     k = plant20.mode_near(42.4)  # the mode that carries the oxidiser tank in this band
     f0 = plant20.freq[k]
     ctrl = td.SineController(td.SineSweep(38.0, 43.0, 2.0), 9.81, CTRL, monitor=[(EX.TANK_OX, 3)], alarms=td.AlarmOptions(abort_db=None))
@@ -557,11 +555,11 @@ def test_nonlinear_softening_mode_shifts_the_resonance(plant20):
     # a "nonlinear" mode that never moves reproduces the linear run
     same = td.simulate(plant20.with_nonlinear(td.NonlinearMode(k, ref=1e12, freq_shift=-0.1)), sh, ctrl,
                        fs=1000.0, progress=False)
-    assert rel(same["C1"], lin["C1"]) < 1e-12
+    assert_frf_close(same["C1"], lin["C1"], rtol=1e-12, per_line=False)
 
 
 def test_parametric_study_damping_and_compressor_speed(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     ctrl = td.SineController(td.SineSweep(38.0, 43.0, 3.0), 9.81, CTRL, monitor=[(EX.TANK_OX, 3)], alarms=td.AlarmOptions(abort_db=None))
     cases = [*td.grid(damping=(0.5, 2.0)), td.Case("fast compressor", max_rate=30.0, compression=0.3),
              td.Case("slow compressor", max_rate=2.0)]
@@ -592,7 +590,7 @@ def test_result_export_plot_and_repr(plant20, tmp_path):
     matplotlib.use("Agg")
     import xarray as xr
 
-    sh = td.example_shaker()
+    sh = example_shaker()
     ctrl = td.SineController(td.SineSweep(20.0, 21.0, 6.0), 9.81, CTRL, limits=[td.Limit("My", 5e3)], monitor=["Fz"])
     res = td.simulate(plant20, sh, ctrl, fs=1000.0, progress=False)
     path = res.to_netcdf(tmp_path / "run.nc")
@@ -609,7 +607,7 @@ def test_result_export_plot_and_repr(plant20, tmp_path):
 
 def test_progress_bar_runs(plant20, capsys):
     ctrl = td.SineController(td.SineDwell(20.0, 0.2), 9.81, CTRL)
-    res = td.simulate(plant20, td.example_shaker(), ctrl, fs=1000.0, progress=True)
+    res = td.simulate(plant20, example_shaker(), ctrl, fs=1000.0, progress=True)
     assert res.status == "completed"
 
 
@@ -707,8 +705,9 @@ needs_numba = pytest.mark.skipif(not _kernel.available(), reason="numba (the fas
 def _same_run(a, b, tol=1e-12):
     """Every time history and controller record of two runs equal to ``tol`` of its largest value."""
     assert a.status == b.status and a.abort_reason == b.abort_reason and a.labels == b.labels
-    assert a.data.shape == b.data.shape and rel(a.data, b.data) <= tol and rel(a.drive, b.drive) <= tol
-    assert rel(a.amplifier_output, b.amplifier_output) <= tol
+    assert_frf_close(a.data, b.data, rtol=tol, per_line=False)
+    assert_frf_close(a.drive, b.drive, rtol=tol, per_line=False)
+    assert_frf_close(a.amplifier_output, b.amplifier_output, rtol=tol, per_line=False)
     for k, v in b.updates.items():
         x, y = np.asarray(a.updates[k], float), np.asarray(v, float)
         assert x.shape == y.shape and np.array_equal(np.isnan(x), np.isnan(y)), k
@@ -718,7 +717,7 @@ def _same_run(a, b, tol=1e-12):
 
 
 def _cases(plant20):
-    sh = td.example_shaker()
+    sh = example_shaker()
     sw = td.SineSweep(30.0, 42.0, 4.0)
     notch = [td.Limit((EX.TANK_OX, 3), 14.0), td.Limit("My", 3e3, notch=False, alarm_db=0.5, abort_db=None)]
     base = td.SineController(sw, 9.81, CTRL, limits=notch, monitor=["Fz", "voltage"], loop=td.LoopOptions(compression=0.05), alarms=td.AlarmOptions(abort_db=None))
@@ -773,11 +772,11 @@ def test_dwell_steady_state_equals_discrete_frequency_response(plant20, engine):
     f, fs = 31.25, 1000.0
     mon = ["Fz", (EX.TANK_OX, 3), "current"]
     ctrl = td.SineController(td.SineDwell(f, 6.0), 9.81, CTRL, monitor=mon, loop=td.LoopOptions(compression=0.2), alarms=td.AlarmOptions(abort_db=None))
-    res = td.simulate(plant20, td.example_shaker(), ctrl, fs, progress=False, engine=engine)
+    res = td.simulate(plant20, example_shaker(), ctrl, fs, progress=False, engine=engine)
     u = res.updates
     late = u["time"] > 5.0
     assert np.abs(u["error_db"][late]).max() < 5e-4
-    rig = td.Rig(plant20, td.example_shaker(), fs, 10)
+    rig = td.Rig(plant20, example_shaker(), fs, 10)
     h = np.abs(rig.discrete_frequency_response([f], CTRL + mon))[0]
     want = u["control"][late][:, None] * h[4:] / h[:4].mean()
     got = np.array([res.estimate(m)[late] for m in mon]).T
