@@ -50,6 +50,9 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+from _harness import _spin  # noqa: E402
+
+import dynmass as dm  # noqa: E402
 from dynmass import studies  # noqa: E402
 from dynmass.studies import LogNormal, Normal, Study, Uniform  # noqa: E402
 
@@ -129,12 +132,6 @@ def _pool_case(args: tuple[dict, dict]) -> None:
     studies.sine_test_case(**fixed, **p)
 
 
-def _busy(core: int) -> None:  # the competing job: one core kept busy
-    os.sched_setaffinity(0, {core})
-    while True:
-        pass
-
-
 def target(n_cases: int, n_freq: int, repeat: int, tmp: Path, competing: bool) -> dict[str, Any]:
     """The issue-22 target: ``n_cases`` sine-test cases, serial loop vs ``Study.run`` on 2 workers.
 
@@ -152,7 +149,7 @@ def target(n_cases: int, n_freq: int, repeat: int, tmp: Path, competing: bool) -
 
     st = make_study(n_cases, n_freq)
     ctx = mp.get_context("spawn")
-    hog = ctx.Process(target=_busy, args=(0,), daemon=True) if competing else None
+    hog = ctx.Process(target=_spin, args=(0,), daemon=True) if competing else None
     rows: list[dict[str, float]] = []
     _warm()
     with studies.local_cluster(2) as cluster, Client(cluster) as client, ctx.Pool(2, initializer=_warm) as pool:
@@ -243,6 +240,9 @@ def main() -> None:
     args = ap.parse_args()
     if args.only_target:
         args.cases = args.heavy_cases = args.closed_loop_cases = 0
+    # the workers keep freed arrays for reuse (glibc settings of dynmass._memory, set by the study
+    # engine); the serial loop and Pool(2) (forked from here) get the same allocator: a fair reference
+    print(f"glibc allocator keeps freed blocks in every process: {dm.keep_freed_memory()}", flush=True)
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_studies_"))
     results: dict[str, dict[str, float]] = {}

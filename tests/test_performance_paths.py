@@ -14,19 +14,21 @@ over the run, which amplifies that by the run length over the window (~1e3 here)
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
 from dynmass import timedomain as td
 from dynmass.errors import PhysicsError
-
-
-def rel(a, b):
-    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+from dynmass.examples.setups import example_setup
+from dynmass.testing import assert_frf_close
 
 
 def closed_loop_case():
-    plant, shaker, _ = td.example_setup(n_modes=12)
+    plant, shaker, _ = example_setup(n_modes=12)
     from dynmass import examples as ex
 
     ctrl = td.SineController(td.SineSweep(20.0, 40.0, 8.0), 9.80665, ["C1", "C2", "C3", "C4"], limits=[td.Limit("My", 8.0e3), td.Limit((ex.TANK_OX, 3), 3.0 * 9.80665)], monitor=["Fz"], loop=td.LoopOptions(compression=0.03, update=0.01, delay=1))
@@ -54,16 +56,16 @@ def test_closed_loop_fast_path_equals_general_block_step():
     y_ref = np.hstack(ys)
     idx = [res.labels.index(c) for c in chans]
     assert res.data.shape[1] == y_ref.shape[1]
-    assert rel(res.data[idx], y_ref) < 1e-12
-    assert rel(res.drive, np.hstack(us)) < 1e-12
+    assert_frf_close(res.data[idx], y_ref, rtol=1e-12, per_line=False)
+    assert_frf_close(res.drive, np.hstack(us), rtol=1e-12, per_line=False)
     for key in ("amplitude", "control", "command", "drive"):
-        assert rel(fast_updates[key], ctrl.records[key]) < 1e-12, key
+        assert_frf_close(fast_updates[key], ctrl.records[key], rtol=1e-12, per_line=False)
     # the history channels the loop did not compute (current, voltage, ...) are rebuilt
     # from the stored block states: check one against the general step of a fresh rig
     rig2 = td.Rig(plant, shaker, fs, ctrl.block_length(fs))
     n = rig2.n
     cur = np.hstack([rig2.advance(res.drive[s : s + n], ["current"])[0] for s in range(0, res.drive.size, n)])
-    assert rel(res.data[res.labels.index("current")], cur) < 1e-12
+    assert_frf_close(res.data[res.labels.index("current")], cur, rtol=1e-12, per_line=False)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -88,3 +90,38 @@ def test_controller_accepts_a_block_whose_sum_overflows():
             ctrl.step(y)
         except PhysicsError as e:
             assert "NaN or inf" not in str(e)
+
+
+_FAULTS = """
+import resource, sys, numpy as np
+import dynmass as dm
+if sys.argv[1] == "keep":
+    assert dm.keep_freed_memory() and dm.keep_freed_memory()   # idempotent
+x = np.ones(1_000_000); del x                                   # 8 MB, then freed
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(5):
+    x = np.ones(1_000_000); del x
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_keep_freed_memory_reuses_freed_arrays_instead_of_page_faulting_them_afresh():
+    """With distributed's ``MALLOC_TRIM_THRESHOLD_=64 KiB`` every 8 MB array is mmapped and
+    page-faulted afresh (thousands of faults); after ``keep_freed_memory`` the freed
+    block is reused (a few faults at most)."""
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536", "PYTHONPATH": os.pathsep.join(sys.path)}
+    faults = {}
+    for mode in ("default", "keep"):
+        out = subprocess.run([sys.executable, "-c", _FAULTS, mode], env=env, capture_output=True, text=True, check=True)
+        faults[mode] = int(out.stdout.split()[-1])
+    assert faults["default"] > 1000, faults      # 5 x 8 MB of fresh pages (fewer faults than pages: huge pages, fault-around)
+    assert faults["keep"] < 100, faults
+
+
+def test_study_workers_get_the_allocator_settings():
+    from dynmass._memory import MALLOC_ENV
+    from dynmass.studies.engine import LOCAL_CLUSTER_CONFIG
+
+    for k, v in MALLOC_ENV.items():
+        assert LOCAL_CLUSTER_CONFIG[f"distributed.nanny.pre-spawn-environ.{k}"] == v
