@@ -75,9 +75,9 @@ def load_table(path: Path = TABLE) -> ModuleType:
 
 
 def _cell(text: str) -> str:
-    """Markdown-table-safe single line."""
+    """Markdown-table-safe single line (``[...]`` escaped: ``a[0] and a[1]`` is not a reference link)."""
     text = " ".join(text.split())
-    return text.replace("\\", "\\\\").replace("|", "\\|")
+    return text.replace("\\", "\\\\").replace("|", "\\|").replace("[", "\\[")
 
 
 def _shorten(text: str, n: int = MAX_MESSAGE) -> str:

@@ -174,9 +174,9 @@ if TYPE_CHECKING:  # the static view of the same names (mypy, IDEs)
         timedomain,
         vibtest,
     )
+    from ._memory import keep_freed_memory
     from .asd import RandomProfile, standard_level
     from .coupling import CombinedModes, ForceTransmissibility, combine_modes, couple, interface_forces, lmfbs, uncouple
-    from ._memory import keep_freed_memory
     from .dofs import as_dofs, dofs, format_dof
     from .flight import (
         CLAResults,
