@@ -43,15 +43,24 @@ def _best(fn, repeat: int = 5) -> tuple[float, object]:
 _CPU = [0.0]
 
 
-def main() -> None:
+def flight_case(n: int = 2**17, dt: float = 1 / 2048) -> tuple[dm.ModalModel, np.ndarray, np.ndarray, float]:
+    """The benchmark's record: ``(model, accel, force, dt)``, 6 channels x ``n`` samples, 2 % noise.
+
+    Also used by ``compare_commits.py``.
+    """
     lv = dm.examples
     model = lv.composite_modes(n_modes=100, dofs=lv.FORCE_DOFS + lv.MEAS_DOFS)
-    dt, n = 1 / 2048, 2**17
     _, force = lv.engine_shutdown(dt=dt, duration=n * dt, t_shutdown=2.0)
     force -= force[0]
     accel = flight.simulate_response(force, dt, model, lv.FORCE_DOFS, lv.MEAS_DOFS)
     rng = np.random.default_rng(1)
     accel += 0.02 * accel.std(axis=0) * rng.standard_normal(accel.shape)
+    return model, accel, force, dt
+
+
+def main() -> None:
+    lv = dm.examples
+    model, accel, force, dt = flight_case()
     print(f"model: {model}")
     print(f"record: {accel.shape[1]} channels x {accel.shape[0]} samples (2**17), dt = {dt:g} s")
 

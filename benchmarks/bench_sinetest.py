@@ -54,27 +54,40 @@ def floor_sine_test(cb, survey, fixture, f, level, acc_g, lim_my, lim_rec, k_rec
     return scale[:, None] * a_t, scale[:, None] * rec
 
 
+def full_test(lines: int = 10_000) -> tuple[tuple, dict, int]:
+    """Arguments of the benchmark's full test (8 accelerometers, 2 limits, body, rated force).
+
+    Returns ``(args, kwargs, k_rec)`` for ``dm.sine_test(*args, **kwargs)`` and the index of
+    the limited recovered output; also used by ``compare_commits.py``.
+    """
+    ex = dm.examples
+    cb = synthetic_cb()
+    survey, fixture = ex.shaker_survey(), ex.survey_fixture()
+    f = np.geomspace(5.0, 2000.0, lines)
+    level = dm.SineProfile.from_g([5, 2000], 1.0)
+    acc = [((0.4 * np.cos(t), 0.4 * np.sin(t), 0.0), (0, 0, 1)) for t in np.arange(8) * np.pi / 4]
+    labels = list(cb.recovery.labels)
+    k_rec = labels.index((100, 3)) if (100, 3) in labels else 0
+    kw = dict(fixture=fixture, accelerometers=acc, limits={"My": 1e4, labels[k_rec]: 50.0}, body=ex.SHAKER_BODY,
+              capability=dict(force=ex.RATED_FORCE))
+    return (survey, cb, ex.TABLE_DOFS, ex.DRIVE, None, level, f), kw, k_rec
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--lines", type=int, default=10_000)
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     ex = dm.examples
-    cb = synthetic_cb()
-    survey, fixture = ex.shaker_survey(), ex.survey_fixture()
-    f = np.geomspace(5.0, 2000.0, args.lines)
-    level = dm.SineProfile.from_g([5, 2000], 1.0)
-    acc = [((0.4 * np.cos(t), 0.4 * np.sin(t), 0.0), (0, 0, 1)) for t in np.arange(8) * np.pi / 4]
-    labels = list(cb.recovery.labels)
-    k_rec = labels.index((100, 3)) if (100, 3) in labels else 0
+    targs, kw, k_rec = full_test(args.lines)
+    survey, cb, _, _, _, level, f = targs
+    fixture, acc = kw["fixture"], kw["accelerometers"]
 
     def single() -> object:
         return dm.sine_test(survey, cb, ex.TABLE_DOFS, ex.DRIVE, (13, 3), level, f, fixture=fixture)
 
     def full() -> object:
-        return dm.sine_test(survey, cb, ex.TABLE_DOFS, ex.DRIVE, None, level, f, fixture=fixture, accelerometers=acc,
-                            limits={"My": 1e4, labels[k_rec]: 50.0}, body=ex.SHAKER_BODY,
-                            capability=dict(force=ex.RATED_FORCE))
+        return dm.sine_test(*targs, **kw)
 
     acc_g = accel_matrix(acc)
 
