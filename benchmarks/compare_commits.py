@@ -415,7 +415,8 @@ def measure(wl: Workload, workers: dict[str, Worker], repeat: int) -> dict[str, 
     dict
         ``name``, ``load_before``/``load_after``, and either ``skip`` (the reason) or, per
         label, the best wall time ``<label>_best`` and all times ``<label>_times``, the
-        ratio ``head_over_base`` and ``max_rel_diff`` of the outputs.
+        ratio ``head_over_base``, the same of the best CPU times ``cpu_head_over_base``
+        (less sensitive to the load with one BLAS thread) and ``max_rel_diff`` of the outputs.
     """
     row: dict[str, Any] = {"name": wl.name, "load_before": load1()}
     for label, w in workers.items():
@@ -440,6 +441,7 @@ def measure(wl: Workload, workers: dict[str, Worker], repeat: int) -> dict[str, 
         for label in workers:
             row[f"{label}_best"] = min(row[f"{label}_times"])
         row["head_over_base"] = row["head_best"] / row["base_best"]
+        row["cpu_head_over_base"] = min(row["head_cpu"]) / min(row["base_cpu"])
         row["max_rel_diff"] = max_rel_diff(outs["head"], outs["base"])
     for w in workers.values():
         w.ask("drop", wl.name)
@@ -453,20 +455,20 @@ def format_table(rows: list[dict[str, Any]]) -> str:
     Examples
     --------
     >>> print(format_table([{"name": "w", "base_best": 0.2, "head_best": 0.1, "head_over_base": 0.5,
-    ...                      "max_rel_diff": 1e-15, "load_before": 2.0, "load_after": 3.1}]))
-    | workload | base best [s] | head best [s] | head/base | max rel. diff | load before/after |
-    |---|---:|---:|---:|---:|---:|
-    | w | 0.2000 | 0.1000 | 0.50 | 1.0e-15 | 2.0 / 3.1 |
+    ...                      "cpu_head_over_base": 0.55, "max_rel_diff": 1e-15, "load_before": 2.0, "load_after": 3.1}]))
+    | workload | base best [s] | head best [s] | head/base | CPU head/base | max rel. diff | load before/after |
+    |---|---:|---:|---:|---:|---:|---:|
+    | w | 0.2000 | 0.1000 | 0.50 | 0.55 | 1.0e-15 | 2.0 / 3.1 |
     """
-    lines = ["| workload | base best [s] | head best [s] | head/base | max rel. diff | load before/after |",
-             "|---|---:|---:|---:|---:|---:|"]
+    lines = ["| workload | base best [s] | head best [s] | head/base | CPU head/base | max rel. diff | load before/after |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         load = f"{r['load_before']:.1f} / {r['load_after']:.1f}"
         if "skip" in r:
-            lines.append(f"| {r['name']} | -- | -- | skipped: {r['skip']} | | {load} |")
+            lines.append(f"| {r['name']} | -- | -- | skipped: {r['skip']} | | | {load} |")
         else:
             lines.append(f"| {r['name']} | {r['base_best']:.4f} | {r['head_best']:.4f} | {r['head_over_base']:.2f} "
-                         f"| {r['max_rel_diff']:.1e} | {load} |")
+                         f"| {r['cpu_head_over_base']:.2f} | {r['max_rel_diff']:.1e} | {load} |")
     return "\n".join(lines)
 
 

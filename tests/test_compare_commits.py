@@ -18,13 +18,14 @@ _spec.loader.exec_module(cc)
 
 
 def test_table_has_one_row_per_workload_and_states_the_skip_reason():
-    rows = [{"name": "a", "base_best": 0.25, "head_best": 0.3, "head_over_base": 1.2, "max_rel_diff": 3e-14,
+    rows = [{"name": "a", "base_best": 0.25, "head_best": 0.3, "head_over_base": 1.2, "cpu_head_over_base": 1.1,
+             "max_rel_diff": 3e-14,
              "load_before": 1.25, "load_after": 2.0},
             {"name": "b", "skip": "base: this commit has no dynmass.fit_modes", "load_before": 2.0, "load_after": 2.0}]
     lines = cc.format_table(rows).splitlines()
     assert len(lines) == 2 + len(rows)
     assert all(line.count("|") == lines[0].count("|") for line in lines)
-    assert lines[2].split("|")[1:-1] == [" a ", " 0.2500 ", " 0.3000 ", " 1.20 ", " 3.0e-14 ", " 1.2 / 2.0 "]
+    assert lines[2].split("|")[1:-1] == [" a ", " 0.2500 ", " 0.3000 ", " 1.20 ", " 1.10 ", " 3.0e-14 ", " 1.2 / 2.0 "]
     assert "skipped: base: this commit has no dynmass.fit_modes" in lines[3]
 
 
