@@ -28,7 +28,7 @@ head/base ratios are those of the whole step, refactor included.
 Run::
 
     nice -n 10 python benchmarks/compare_commits.py [--base COMMIT] [--head HEAD] [--repeat 5]
-        [--blas-threads 1] [--only NAME ...] [--json results.json]
+        [--blas-threads 1] [--sweep-seconds 10] [--only NAME ...] [--json results.json]
 
 Ratios on a loaded, shared machine are noisy: read them with the load averages printed
 beside each row, and rerun a row that looks slower before believing it.
@@ -57,6 +57,7 @@ from typing import IO, Any
 BASE_COMMIT = "e01708b34f11dafd89bdc192aa49740f4dd32fb9"
 HERE = Path(__file__).resolve().parent
 
+OPTIONS: dict[str, float] = {"sweep_s": 10.0}  #: set by the driver's ``configure`` request
 Runner = Callable[[], Any]
 Fingerprint = Callable[[Any], dict[str, Any]]
 
@@ -152,7 +153,10 @@ def _random(part: str) -> Callable[[], tuple[Runner, Fingerprint]]:
 
 
 def _closed_loop(engine: str | None) -> Callable[[], tuple[Runner, Fingerprint]]:
-    """``td.simulate`` of the built-in test shortened to a 10 s 5-100 Hz sweep at 10 kHz (``bench_timedomain.py``).
+    """``td.simulate`` of the built-in 5-100 Hz test at 10 kHz, shortened (``bench_timedomain.py``).
+
+    The sweep lasts ``OPTIONS["sweep_s"]`` seconds (``--sweep-seconds``, default 10; the
+    benchmark's 2 oct/min is 129.7 s).
 
     ``engine=None``: the default engine; ``"numpy"``: the numpy path (a commit whose
     ``simulate`` has no ``engine`` keyword has only that path, and is called without it).
@@ -161,7 +165,7 @@ def _closed_loop(engine: str | None) -> Callable[[], tuple[Runner, Fingerprint]]
     def build() -> tuple[Runner, Fingerprint]:
         from dynmass import timedomain as td
 
-        plant, shaker, ctrl = td.example_setup(5.0, 100.0, rate=60 * math.log2(20.0) / 10.0)
+        plant, shaker, ctrl = td.example_setup(5.0, 100.0, rate=60 * math.log2(20.0) / OPTIONS["sweep_s"])
         kw: dict[str, Any] = {}
         if engine is not None and "engine" in inspect.signature(td.simulate).parameters:
             kw["engine"] = engine
@@ -210,8 +214,8 @@ WORKLOADS = (
     Workload("srs 6 ch x 2**17 x 60 freq", ("dynmass.srs",), _srs),
     Workload("random: accelerance 500 modes x 4000 lines", ("dynmass.ModalModel",), _random("accelerance")),
     Workload("random: psd_response + rms", ("dynmass.psd_response",), _random("psd")),
-    Workload("closed loop 10 s sweep, default engine", ("dynmass.timedomain.simulate",), _closed_loop(None)),
-    Workload("closed loop 10 s sweep, numpy path", ("dynmass.timedomain.simulate",), _closed_loop("numpy")),
+    Workload("closed loop 5-100 Hz sweep, default engine", ("dynmass.timedomain.simulate",), _closed_loop(None)),
+    Workload("closed loop 5-100 Hz sweep, numpy path", ("dynmass.timedomain.simulate",), _closed_loop("numpy")),
     Workload("fit_modes orders 1..60", ("dynmass.fit_modes",), _fit_modes),
     Workload("CLA 500 modes x 20 000 steps x 20 cases", ("dynmass.flight.coupled_loads",), _cla),
 )
@@ -256,8 +260,11 @@ def _send(stream: IO[bytes], msg: Any) -> None:
 
 
 def _handle(msg: tuple, state: dict[str, Any]) -> Any:
-    """Answer one request of the driver: ``info``, ``setup``, ``run`` or ``drop``."""
+    """Answer one request of the driver: ``info``, ``configure``, ``setup``, ``run`` or ``drop``."""
     op = msg[0]
+    if op == "configure":
+        OPTIONS.update(msg[1])
+        return dict(OPTIONS)
     if op == "info":
         import numpy as np
 
@@ -479,6 +486,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--head", default="HEAD", help="head commit (default HEAD)")
     ap.add_argument("--repeat", type=int, default=5, help="timed runs per commit and workload, best kept")
     ap.add_argument("--blas-threads", type=int, default=1, help="BLAS threads of both workers")
+    ap.add_argument("--sweep-seconds", type=float, default=10.0, help="length of the closed-loop sweep")
     ap.add_argument("--only", nargs="*", default=None, help="workloads whose name contains one of these words")
     ap.add_argument("--json", type=Path, default=None, help="save the rows and the run's metadata here")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -496,8 +504,8 @@ def main(argv: list[str] | None = None) -> int:
     chosen = [w for w in WORKLOADS if not args.only or any(s.lower() in w.name.lower() for s in args.only)]
     for label, sha in commits.items():
         print(f"{label}: {git('log', '-1', '--format=%h %ad %s', '--date=short', sha)[:110]}")
-    print(f"best of {args.repeat}, interleaved; {args.blas_threads} BLAS thread(s); load average {load1():.1f} "
-          f"on {os.cpu_count()} cores")
+    print(f"best of {args.repeat}, interleaved; {args.blas_threads} BLAS thread(s); closed-loop sweep "
+          f"{args.sweep_seconds:g} s; load average {load1():.1f} on {os.cpu_count()} cores")
     rows: list[dict[str, Any]] = []
     with exported(commits) as trees:
         workers = {label: Worker(label, tree, args.blas_threads) for label, tree in trees.items()}
@@ -506,6 +514,7 @@ def main(argv: list[str] | None = None) -> int:
                 info = w.ask("info")
                 if "error" in info or not info["dynmass"].startswith(str(trees[label])):
                     raise RuntimeError(f"the {label} worker does not import its own tree: {info}")
+                w.ask("configure", {"sweep_s": args.sweep_seconds})
             for wl in chosen:
                 row = measure(wl, workers, args.repeat)
                 rows.append(row)
@@ -517,7 +526,7 @@ def main(argv: list[str] | None = None) -> int:
     print(format_table(rows))
     if args.json is not None:
         meta = {"base": commits["base"], "head": commits["head"], "repeat": args.repeat,
-                "blas_threads": args.blas_threads, "cores": os.cpu_count()}
+                "blas_threads": args.blas_threads, "sweep_s": args.sweep_seconds, "cores": os.cpu_count()}
         args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1, default=float))
     return 0
 
