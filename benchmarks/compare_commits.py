@@ -255,6 +255,7 @@ def missing_name(requires: tuple[str, ...]) -> str | None:
 
 # --------------------------------------------------------------------------- the worker process
 def _send(stream: IO[bytes], msg: Any) -> None:
+    """Write one pickled message to ``stream`` and flush it (requests and answers alike)."""
     pickle.dump(msg, stream, protocol=pickle.HIGHEST_PROTOCOL)
     stream.flush()
 
