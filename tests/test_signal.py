@@ -298,3 +298,22 @@ def test_srs_agrees_with_pyyeti_for_every_kind_and_peak_convention():
     assert y_neg[0] < 0 and y_neg_py[0] == pytest.approx(-y_neg[0], rel=1e-15)
     with pytest.raises(InputTypeError, match="convention"):
         dm.srs(x, dt, f, convention="scipy")
+
+
+@pytest.mark.parametrize("kind", ["absacc", "relacc", "relvel", "reldisp", "pvelo", "pacc"])
+def test_srs_compiled_oscillators_equal_the_lfilter_path(kind, monkeypatch):
+    """The one-pass compiled recursion (fast extra) and one lfilter per frequency: the same peaks
+    (the same IEEE operations; lfilter may order one addition differently: a few ulp)."""
+    from dynmass import _signal_jit
+
+    if _signal_jit.kernel() is None:
+        pytest.skip("numba not installed")
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((6000, 3)) + np.linspace(0, 2, 6000)[:, None]  # a drift: pos and neg peaks differ
+    f = np.geomspace(0.5, 300.0, 25)
+    for peak, conv in [("abs", "dynmass"), ("pos", "dynmass"), ("neg", "dynmass"), ("pos", "pyyeti"), ("neg", "pyyeti")]:
+        fast = dm.srs(x, 1e-3, f, Q=10, kind=kind, peak=peak, convention=conv)
+        monkeypatch.setattr(_signal_jit, "ENABLED", False)
+        ref = dm.srs(x, 1e-3, f, Q=10, kind=kind, peak=peak, convention=conv)
+        monkeypatch.setattr(_signal_jit, "ENABLED", True)
+        assert np.max(np.abs(fast - ref) / np.max(np.abs(ref))) < 1e-13

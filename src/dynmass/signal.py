@@ -41,6 +41,7 @@ import numpy as np
 import scipy.fft
 import scipy.signal
 
+from . import _signal_jit
 from ._validate import as_array, as_freq, check_allocation
 from .errors import FrequencyGridError, InputTypeError, PhysicsError, ShapeError
 
@@ -412,9 +413,10 @@ def srs(
     Notes
     -----
     Each oscillator is the ramp-invariant filter of :func:`srs_filters` written in
-    pole-residue form: one complex first-order :func:`scipy.signal.lfilter` call per
-    natural frequency filters all channels at once (a loop over frequencies, none
-    over samples) and keeps full precision for ``omega dt`` down to 1e-7 and below,
+    pole-residue form -- compiled, all oscillators and channels in one pass keeping only
+    the running extremes, with the ``fast`` extra (numba); else one complex first-order
+    :func:`scipy.signal.lfilter` call per natural frequency for all channels at once (a
+    loop over frequencies, none over samples) -- and keeps full precision for ``omega dt`` down to 1e-7 and below,
     where the direct form ``[b, a]`` loses ``eps / (omega dt)^2``.  Residual (free) response
     after the record is not included: append zeros to the record for it.
 
@@ -453,17 +455,31 @@ def srs(
         if factor > 1:
             x = _upsample_linear(x, factor) if resample == "linear" else scipy.signal.resample_poly(x, factor, 1, axis=0)
             step /= factor
-    d, r, p = _modal_filter(f, step, _zeta(Q), kind)
-    out = np.empty((f.size, x.shape[1]))
-    for k in range(f.size):  # one filter per natural frequency, all channels and samples at once
+    hi, lo = _srs_extremes(x, *_modal_filter(f, step, _zeta(Q), kind))
+    if peak == "abs":
+        out = np.maximum(hi, -lo)
+    elif convention == "pyyeti":
+        out = np.abs(hi if peak == "pos" else lo)
+    else:
+        out = hi if peak == "pos" else -lo
+    return out[:, 0] if one_d else out
+
+
+def _srs_extremes(x: np.ndarray, d: np.ndarray, r: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum and minimum over the record of each oscillator's response, (n_freq, n_ch) each.
+
+    Compiled (:mod:`dynmass._signal_jit`, one pass, no work arrays) with the ``fast``
+    extra; else one complex first-order :func:`scipy.signal.lfilter` per natural
+    frequency, all channels and samples at once.
+    """
+    hi = np.empty((d.size, x.shape[1]))
+    lo = np.empty_like(hi)
+    fused = _signal_jit.kernel()
+    if fused is not None:
+        fused(np.ascontiguousarray(x, dtype=float), d, r.real.copy(), r.imag.copy(), p.real.copy(), p.imag.copy(), hi, lo)
+        return hi, lo
+    for k in range(d.size):
         v = scipy.signal.lfilter([1.0], [1.0, -p[k]], x, axis=0)
         y = d[k] * x + (r[k] * v).real
-        if peak == "abs":
-            out[k] = np.abs(y).max(axis=0)
-        elif convention == "pyyeti":
-            out[k] = np.abs(y.max(axis=0) if peak == "pos" else y.min(axis=0))
-        elif peak == "pos":
-            out[k] = y.max(axis=0)
-        else:
-            out[k] = -y.min(axis=0)
-    return out[:, 0] if one_d else out
+        hi[k], lo[k] = y.max(axis=0), y.min(axis=0)
+    return hi, lo
