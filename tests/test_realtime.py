@@ -16,6 +16,7 @@ up; the 1 ms / 10 kHz figures are measured by ``dynmass hil serve`` (docs/realti
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -974,8 +975,7 @@ def test_realtime_verdict_follows_the_miss_budget_and_strict(plant12, shaker):
         assert res.realtime_misses >= 0.3 * nb and res.realtime_met is False and s["realtime"] == "not met"
         assert "real time: NOT MET" in res.report() and "budget 1 %" in res.report()
         assert res.exit_code == (rt.EXIT_CODES["realtime_not_met"] if strict else 0) == (8 if strict else 0)
-    res = results[False]
-    res.miss_budget = 100.0
+    res = dataclasses.replace(results[False], miss_budget=100.0)
     assert res.realtime_met is True and res.exit_code == 0
     assert rt.HilResult.realtime_met.fget is not None  # (a property)
 

@@ -18,7 +18,7 @@ from ._common import DEFAULT_MISS_BUDGET, EXIT_CODES, _clean_attrs, latency_stat
 
 
 # ------------------------------------------------------------------------ result
-@dataclass
+@dataclass(frozen=True)
 class HilResult(ResultMixin):
     """Log and report of one :class:`HilServer` run (one row per block played).
 
@@ -229,7 +229,7 @@ class HilResult(ResultMixin):
         )
 
 
-@dataclass
+@dataclass(frozen=True)
 class ControllerResult(ResultMixin):
     """What :class:`HilController` saw and did, per block.
 
