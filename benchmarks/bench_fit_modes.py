@@ -135,7 +135,18 @@ def run_sdypy(frf: dm.Accelerance, f_true: np.ndarray) -> Run:
 def _polypy_child() -> None:
     """In a subprocess: PolyPy on the benchmark FRFs; prints one JSON line (time, poles, shapes)."""
     true, frf = system()
-    import sdynpy as sdpy
+    # sdynpy_geometry calls repr(pyvista.GPUInfo()) at import: VTK opens an OpenGL render
+    # window, which segfaults without a display (offscreen Qt does not help: it is VTK's
+    # window).  A RuntimeError there is SDynPy's own "no GPU" path (plotting disabled);
+    # stubbed in this child process only, nothing of the fit uses plotting.
+    import pyvista
+
+    def _no_gpu(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("no OpenGL display in the benchmark child")
+
+    pyvista.GPUInfo = _no_gpu
+    with contextlib.redirect_stdout(io.StringIO()):  # its "No GPU Found" notice
+        import sdynpy as sdpy
 
     print("imported", file=sys.stderr, flush=True)
     from sdynpy.modal.sdynpy_polypy import PolyPy

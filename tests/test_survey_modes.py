@@ -185,3 +185,22 @@ def test_poles_are_the_eigenvalues_of_the_textbook_companion() -> None:
     assert lam.size >= 2  # the check can fail: there are stable poles to compare
     got = polymax._poles(m, p, n_in, dt, 0.0, 1.0 / dt)
     np.testing.assert_allclose(np.sort_complex(got.lam), lam, rtol=1e-10)
+
+
+def test_concurrent_orders_give_the_serial_poles() -> None:
+    """The orders' eigenvalue problems on a thread pool: the same poles as the serial loop (to 1e-13)."""
+    rng = np.random.default_rng(11)
+    true = dm.ModalModel(rng.standard_normal((12, 5)), [11.0, 17.0, 23.0, 31.0, 37.0], [0.02, 0.01, 0.03, 0.015, 0.02],
+                         dofs=[(k + 1, 3) for k in range(12)])
+    a = true.accelerance(np.linspace(2.0, 50.0, 900), inp=[(1, 3), (5, 3), (9, 3)])
+    frf = dm.Accelerance(a.freq, a.data * (1 + 0.01 * rng.standard_normal(a.shape)), a.out, a.inp)
+    serial = fit_modes(frf, band=(5.0, 45.0), orders=24, workers=1)
+    for workers in (2, 3):
+        pooled = fit_modes(frf, band=(5.0, 45.0), orders=24, workers=workers)
+        assert sum(p.lam.size for p in serial.poles) > 100  # many poles of many orders are compared
+        for ps, pp in zip(serial.poles, pooled.poles, strict=True):
+            assert ps.order == pp.order and ps.lam.shape == pp.lam.shape
+            np.testing.assert_allclose(pp.lam, ps.lam, rtol=1e-13, atol=0)
+            np.testing.assert_allclose(np.abs(pp.L), np.abs(ps.L), rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(pooled.lam, serial.lam, rtol=1e-13, atol=0)
+        assert all(np.array_equal(a, b) for a, b in zip(serial.status, pooled.status, strict=True))

@@ -332,6 +332,7 @@ def fit_modes(
     residuals: Any = ("lower", "upper"),
     min_persistence: float = 0.25,
     refine: bool = True,
+    workers: int | None = None,
 ) -> ModeFit:
     """Modes from FRFs: pLSCF (PolyMAX) poles over model orders, stabilisation, LSFD shapes.
 
@@ -359,6 +360,10 @@ def fit_modes(
     refine : bool
         Refine the selected poles by output-error least squares on the lines around
         each (:mod:`dynmass.survey.refine`); the pLSCF values stay in ``lam_plscf``.
+    workers : int, optional
+        Threads for the model orders' eigenvalue problems (default: the CPUs this
+        process may use; 1: serial).  Each runs with one BLAS thread (process-wide
+        while the poles are computed), so the poles do not depend on it.
 
     Returns
     -------
@@ -395,7 +400,7 @@ def fit_modes(
     n_f, n_out, n_in = band_frf.shape
     if n_f * n_out < (order_list[-1] + 1) * n_in:
         warnings.warn(f"orders: order {order_list[-1]} has more unknowns than the {n_f} lines x {n_out} outputs constrain", stacklevel=2)
-    poles = plscf(band_frf.freq, band_frf.data, order_list, fmin, fmax)
+    poles = plscf(band_frf.freq, band_frf.data, order_list, fmin, fmax, workers)
     status = _stability(poles, tol_freq, tol_damp, tol_mac)
     fit = ModeFit(band_frf, quantity, poles, status, (tol_freq, tol_damp, tol_mac), res, bool(refine))
     if select == "auto":

@@ -20,15 +20,22 @@ outputs; the reduced matrices of all orders come from one triangular solve, one
 batched product and a cumulative sum (nested Cholesky factors); one small dense
 solve and one eigenvalue problem (eigenvalues only) per order; the participation
 factors of the in-band poles are the null vectors of ``A(z_r)^T`` (one batched SVD).
+
+The orders are independent once their reduced matrices exist: their eigenvalue
+problems (most of the cost) run on a small thread pool (LAPACK releases the GIL), the
+largest first, each with one BLAS thread -- the same LAPACK calls on the same
+matrices as a serial loop, so the poles do not depend on the number of workers.
 """
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
+from .._blas import single_blas_thread, worker_count
 from .._validate import check_allocation
 from ..errors import PhysicsError, SingularSystemError
 
@@ -151,11 +158,14 @@ def _participation(alpha: np.ndarray, z: np.ndarray, p: int, n_in: int) -> np.nd
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def plscf(freq: np.ndarray, h: np.ndarray, orders: list[int], fmin: float, fmax: float) -> list[PoleSet]:
+def plscf(freq: np.ndarray, h: np.ndarray, orders: list[int], fmin: float, fmax: float,
+          workers: int | None = None) -> list[PoleSet]:
     """pLSCF poles of the FRFs ``h`` (n_f, n_out, n_in) on the lines ``freq`` for each model order.
 
     Each output is weighted by the inverse of its RMS over the lines (all outputs count
     alike; outputs below 1e-3 of the largest RMS are weighted like it).  Poles are kept when stable (``Re lambda < 0``) with ``fmin <= f_n <= fmax``.
+    ``workers``: threads for the orders' eigenvalue problems (``None``: the CPUs
+    available, see :func:`dynmass._blas.worker_count`; 1: a serial loop).
     """
     if freq.size < 2 or fmax <= 0:
         raise PhysicsError(f"band: expected at least 2 lines in the band, got {freq.size}")
@@ -168,4 +178,12 @@ def plscf(freq: np.ndarray, h: np.ndarray, orders: list[int], fmin: float, fmax:
     pmax = max(orders)
     r, s, t = _normal_equations(omega_dt, hw, pmax)
     n_in = h.shape[2]
-    return [_poles(m, p, n_in, dt, fmin, fmax) for m, p in zip(_reduced_matrices(r, s, t, pmax, orders), orders)]
+    mats = _reduced_matrices(r, s, t, pmax, orders)
+    n_workers = worker_count(workers, len(orders))
+    with single_blas_thread():  # one BLAS thread per call: the same arithmetic for any pool size
+        if n_workers == 1:
+            return [_poles(m, p, n_in, dt, fmin, fmax) for m, p in zip(mats, orders)]
+        with ThreadPoolExecutor(n_workers) as pool:  # largest orders first: the pool ends balanced
+            jobs = {i: pool.submit(_poles, mats[i], orders[i], n_in, dt, fmin, fmax)
+                    for i in sorted(range(len(orders)), key=lambda i: -orders[i])}
+            return [jobs[i].result() for i in range(len(orders))]  # an error: the lowest order's, as in the loop
