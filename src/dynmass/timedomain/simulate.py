@@ -44,12 +44,10 @@ system re-discretised when a parameter moved by more than ``nl_rtol``.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import re
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
