@@ -49,6 +49,7 @@ import os
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 from _threads import set_blas_threads
 
@@ -59,6 +60,8 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")  # SDynPy imports Qt
 import numpy as np
 
 import dynmass as dm
+from dynmass._blas import worker_count
+from dynmass.timedomain import single_blas_thread
 
 N_OUT, N_REF, N_LINES, ORDER = 100, 4, 4000, 60
 BAND = (5.0, 195.0)
@@ -110,9 +113,9 @@ def errors(f_true: np.ndarray, z_true: np.ndarray, f_fit: np.ndarray, z_fit: np.
     return (max(ef) if ef else np.nan), (max(ez) if ez else np.nan), miss
 
 
-def run_dynmass(frf: dm.Accelerance, order: int = ORDER) -> Run:
+def run_dynmass(frf: dm.Accelerance, order: int = ORDER, workers: int | None = None) -> Run:
     t0 = _clock()
-    fit = dm.fit_modes(frf, band=BAND, orders=order)
+    fit = dm.fit_modes(frf, band=BAND, orders=order, workers=workers)
     mm = fit.to_modal_model()
     return _since(t0), fit.freq, fit.zeta, mm.shapes
 
@@ -191,13 +194,15 @@ def run_polypy() -> Run | str:
     return tuple(r["time"]), np.array(r["freq"]), np.array(r["zeta"]), np.array(r["shapes"]) + 1j * np.array(r["shapes_imag"])
 
 
-def run_floor(frf: dm.Accelerance, f_true: np.ndarray, order: int = ORDER) -> Run:
+def run_floor(frf: dm.Accelerance, f_true: np.ndarray, order: int = ORDER, workers: int = 1) -> Run:
     """Bare-numpy floor: pLSCF normal equations, reduced per order, eigenvalues, one LSFD solve.
 
     Written plainly (no refinement, no stabilisation, no selection logic): the lag sums
     by one complex GEMM, ``M_p = T - sum_o S_o^T R^-1 S_o`` of every order from one
     Cholesky solve at the highest order and a cumulative sum (the blocks are nested), ``alpha``
-    and the companion eigenvalues (eigenvectors at the highest order only); the poles nearest the true
+    and the companion eigenvalues (eigenvectors at the highest order only; the orders on
+    ``workers`` threads, largest first, one BLAS thread each: the concurrency
+    dm.fit_modes uses, so the same arithmetic on the same cores); the poles nearest the true
     frequencies, their participation vectors, and one least-squares solve for the
     residues of all FRFs (free residues, lower/upper residuals).
     """
@@ -218,7 +223,8 @@ def run_floor(frf: dm.Accelerance, f_true: np.ndarray, order: int = ORDER) -> Ru
     t_mat = t_lag[d].transpose(0, 2, 1, 3).reshape(nb, nb)
     u = np.linalg.solve(np.linalg.cholesky(r_lag[d]), s_rows).reshape(order + 1, n_out, nb)  # nested in the order
     g = np.cumsum(u.transpose(0, 2, 1) @ u, axis=0)
-    for p in range(1, order + 1):
+
+    def order_poles(p: int) -> tuple[np.ndarray, np.ndarray | None]:
         k = p * n_in
         m = t_mat[: k + n_in, : k + n_in] - g[p, : k + n_in, : k + n_in]
         alpha = -np.linalg.solve(m[:k, :k], m[:k, k:])
@@ -226,13 +232,16 @@ def run_floor(frf: dm.Accelerance, f_true: np.ndarray, order: int = ORDER) -> Ru
         comp[: k - n_in, n_in:] = np.eye(k - n_in)
         comp[k - n_in:, :] = -alpha.reshape(p, n_in, n_in).transpose(2, 0, 1).reshape(n_in, k)
         if p < order:
-            np.linalg.eigvals(comp)  # the stabilisation diagram needs every order's poles
-        else:
-            z, vec = np.linalg.eig(comp)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                lam = np.log(z) / dt
-            ok = (lam.imag > 0) & (lam.real < 0)
-            lam, L = lam[ok], vec[:n_in, ok].T
+            return np.linalg.eigvals(comp), None  # the stabilisation diagram needs every order's poles
+        return np.linalg.eig(comp)
+
+    with single_blas_thread(), ThreadPoolExecutor(workers) as pool:
+        results = list(pool.map(order_poles, range(order, 0, -1)))  # every order's, the highest first
+    z, vec = results[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.log(z) / dt
+    ok = (lam.imag > 0) & (lam.real < 0)
+    lam, L = lam[ok], vec[:n_in, ok].T
     pick = np.unique([int(np.argmin(np.abs(np.abs(lam) / (2 * np.pi) - ft))) for ft in f_true])
     lam, L = lam[pick], L[pick]
     s = 2j * np.pi * f
@@ -263,6 +272,7 @@ def main() -> None:
     ap.add_argument("--threads", default="1")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--skip-peers", action="store_true")
+    ap.add_argument("--workers", type=int, default=None, help="threads of the orders (default: the CPUs available)")
     ap.add_argument("--polypy-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.polypy_child:
@@ -273,12 +283,16 @@ def main() -> None:
     import dynmass.survey  # noqa: F401  (the import is not part of the timing)
 
     half = ORDER // 2
-    cands = {f"dm.fit_modes 1..{ORDER}": lambda: run_dynmass(frf),
-             f"dm.fit_modes 1..{half}": lambda: run_dynmass(frf, half)}
+    nw = worker_count(args.workers, ORDER)
+    top, top1 = f"dm.fit_modes 1..{ORDER}", f"dm.fit_modes 1..{ORDER} serial"
+    cands = {top: lambda: run_dynmass(frf, ORDER, nw),
+             top1: lambda: run_dynmass(frf, ORDER, 1),
+             f"dm.fit_modes 1..{half}": lambda: run_dynmass(frf, half, nw)}
     if not args.skip_peers:
         cands["sdypy-EMA LSCF/LSFD"] = lambda: run_sdypy(frf, ft)
-    cands[f"floor 1..{ORDER}"] = lambda: run_floor(frf, ft)
-    cands[f"floor 1..{half}"] = lambda: run_floor(frf, ft, half)
+    cands[f"floor 1..{ORDER}"] = lambda: run_floor(frf, ft, ORDER, nw)
+    cands[f"floor 1..{ORDER} serial"] = lambda: run_floor(frf, ft, ORDER, 1)
+    cands[f"floor 1..{half}"] = lambda: run_floor(frf, ft, half, nw)
     load0 = os.getloadavg()
     runs: dict[str, list[Run]] = {k: [] for k in cands}
     for _ in range(args.repeat):  # interleaved: the machine load drifts, ratios of the same round count
@@ -288,21 +302,22 @@ def main() -> None:
     if not isinstance(polypy, str):
         runs[f"SDynPy PolyPy 1..{ORDER}"] = [polypy]
     print(f"{N_OUT} outputs x {N_REF} references x {N_LINES} lines, band {BAND[0]:g}..{BAND[1]:g} Hz, 1 % noise, "
-          f"{os.environ.get('OPENBLAS_NUM_THREADS')} BLAS thread(s); best of {args.repeat} interleaved rounds "
+          f"{os.environ.get('OPENBLAS_NUM_THREADS')} BLAS thread(s), {nw} worker thread(s) for the orders "
+          f"('serial': 1); best of {args.repeat} interleaved rounds "
           "(wall / CPU seconds of each round)")
     for k, v in runs.items():
-        print(f"  {k:<24} " + ", ".join(f"{r[0][0]:.2f}/{r[0][1]:.2f}" for r in v))
-    print(f"{'method':<24} {'wall (s)':>9} {'CPU (s)':>8} {'max df/f':>10} {'max dz/z':>9} {'missed':>6} {'min MAC':>8}")
+        print(f"  {k:<30} " + ", ".join(f"{r[0][0]:.2f}/{r[0][1]:.2f}" for r in v))
+    print(f"{'method':<30} {'wall (s)':>9} {'CPU (s)':>8} {'max df/f':>10} {'max dz/z':>9} {'missed':>6} {'min MAC':>8}")
     best = {k: (min(r[0][0] for r in v), min(r[0][1] for r in v)) for k, v in runs.items()}
     for name, v in runs.items():
         _, f_fit, z_fit, shapes = min(v, key=lambda r: r[0][0])
         ef, ez, miss = errors(ft, zt, np.asarray(f_fit), np.asarray(z_fit))
-        print(f"{name:<24} {best[name][0]:9.2f} {best[name][1]:8.2f} {ef:10.2e} {ez:9.2e} {miss:6d} "
+        print(f"{name:<30} {best[name][0]:9.2f} {best[name][1]:8.2f} {ef:10.2e} {ez:9.2e} {miss:6d} "
               f"{shape_mac(true, np.asarray(f_fit), shapes):8.4f}")
     if isinstance(polypy, str):
         print(f"SDynPy: {polypy}")
-    for o in (ORDER, half):
-        dm_k, fl_k = f"dm.fit_modes 1..{o}", f"floor 1..{o}"
+    pairs = [(top, f"floor 1..{ORDER}"), (top1, f"floor 1..{ORDER} serial"), (f"dm.fit_modes 1..{half}", f"floor 1..{half}")]
+    for dm_k, fl_k in pairs:
         print(f"{dm_k}: / {fl_k} = {best[dm_k][0] / best[fl_k][0]:.2f} wall, {best[dm_k][1] / best[fl_k][1]:.2f} CPU")
         for peer in ("sdypy-EMA LSCF/LSFD", f"SDynPy PolyPy 1..{ORDER}"):
             if peer in best:

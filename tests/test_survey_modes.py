@@ -143,6 +143,9 @@ def test_bad_inputs_are_refused() -> None:
         fit_modes(frf.inv())
     with pytest.raises(dm.errors.InputTypeError, match="quantity"):
         fit_modes(frf, quantity="force")
+    for bad in (0, 1.5, True):
+        with pytest.raises(dm.errors.InputTypeError, match="workers"):
+            fit_modes(frf, workers=bad)
     fit = fit_modes(frf.sel(out=[(1, 1), (2, 1)], inp=[(3, 1)]), orders=10)
     with pytest.raises(dm.errors.LabelError, match="driving_points"):
         fit.to_modal_model()

@@ -106,9 +106,10 @@ class ModeFit:
     """
 
     def __init__(self, frf: Accelerance, quantity: str, poles: list[PoleSet], status: list[np.ndarray],
-                 tols: tuple[float, float, float], residuals: tuple[str, ...], refine: bool = True) -> None:
+                 tols: tuple[float, float, float], residuals: tuple[str, ...], refine: bool = True,
+                 workers: int | None = None) -> None:
         self.frf, self.quantity, self.poles, self.status = frf, quantity, poles, status
-        self.tols, self.residuals, self.refine = tols, residuals, refine
+        self.tols, self.residuals, self.refine, self.workers = tols, residuals, refine, workers
         self.selected: list[tuple[int, int]] = []
         self.lam = np.zeros(0, complex)
         self.L = np.zeros((0, frf.shape[2]), complex)
@@ -200,7 +201,7 @@ class ModeFit:
         if self.refine and self.lam.size:
             groups = _clusters(np.abs(self.lam), self.tols[0] / 5)
             rep = np.array([self.lam[g].mean() for g in groups])
-            rep = refine_poles(self.frf.freq, self.frf.data, rep, POWER[self.quantity])
+            rep = refine_poles(self.frf.freq, self.frf.data, rep, POWER[self.quantity], workers=self.workers)
             for g, lam in zip(groups, rep):
                 self.lam[g] = lam
         self.shapes, self.lower, self.upper = lsfd(self.frf.freq, self.frf.data, self.lam, self.L, self.quantity, self.residuals)
@@ -361,9 +362,9 @@ def fit_modes(
         Refine the selected poles by output-error least squares on the lines around
         each (:mod:`dynmass.survey.refine`); the pLSCF values stay in ``lam_plscf``.
     workers : int, optional
-        Threads for the model orders' eigenvalue problems (default: the CPUs this
-        process may use; 1: serial).  Each runs with one BLAS thread (process-wide
-        while the poles are computed), so the poles do not depend on it.
+        Threads for the model orders' eigenvalue problems and the pole refinement
+        (default: the CPUs this process may use; 1: serial).  Each task runs with one
+        BLAS thread (process-wide meanwhile), so the poles do not depend on it.
 
     Returns
     -------
@@ -392,6 +393,8 @@ def fit_modes(
     res = tuple(residuals)
     if any(r not in ("lower", "upper") for r in res):
         raise InputTypeError(f"residuals: expected a subset of ('lower', 'upper'), got {residuals!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1):
+        raise InputTypeError(f"workers: expected None (all available CPUs) or a thread count >= 1, got {workers!r}")
     if isinstance(orders, (int, np.integer)):
         orders = list(range(1, int(orders) + 1))
     order_list = sorted({int(o) for o in np.atleast_1d(as_array(orders, "orders", ndim=(0, 1)))})
@@ -402,7 +405,7 @@ def fit_modes(
         warnings.warn(f"orders: order {order_list[-1]} has more unknowns than the {n_f} lines x {n_out} outputs constrain", stacklevel=2)
     poles = plscf(band_frf.freq, band_frf.data, order_list, fmin, fmax, workers)
     status = _stability(poles, tol_freq, tol_damp, tol_mac)
-    fit = ModeFit(band_frf, quantity, poles, status, (tol_freq, tol_damp, tol_mac), res, bool(refine))
+    fit = ModeFit(band_frf, quantity, poles, status, (tol_freq, tol_damp, tol_mac), res, bool(refine), workers)
     if select == "auto":
         fit.auto_select(min_persistence=min_persistence)
     elif select is not None:
