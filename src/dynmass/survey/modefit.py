@@ -39,6 +39,22 @@ def _in_span(v: np.ndarray, basis: np.ndarray) -> float:
     return float(np.sum(np.abs(u.conj().T @ v) ** 2) / max(float(np.sum(np.abs(v) ** 2)), 1e-300))
 
 
+def _in_span_rows(v: np.ndarray, bases: np.ndarray) -> np.ndarray:
+    """:func:`_in_span` of each row ``v[i]`` (n, k) in the span of ``bases[i]`` (n, m, k): one batched SVD.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> bases = np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]] * 2)
+    >>> np.round(_in_span_rows(np.array([[1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]), bases), 12).tolist()
+    [1.0, 0.5]
+    """
+    u, sv, _ = np.linalg.svd(bases.transpose(0, 2, 1), full_matrices=False)  # u (n, k, r)
+    keep = sv > 1e-8 * sv[:, :1]
+    captured = np.sum(np.abs(np.einsum("nkr,nk->nr", u.conj(), v)) ** 2 * keep, axis=1)
+    return captured / np.maximum(np.sum(np.abs(v) ** 2, axis=1), 1e-300)
+
+
 def _stability(poles: list[PoleSet], tol_freq: float, tol_damp: float, tol_mac: float) -> list[np.ndarray]:
     """Status code (index into :data:`STATUS`) of every pole against the previous order.
 
@@ -57,8 +73,12 @@ def _stability(poles: list[PoleSet], tol_freq: float, tol_damp: float, tol_mac: 
             near = np.abs(cur.freq[:, None] - prev.freq[None, :]) <= tol_freq * cur.freq[:, None]  # (n_cur, n_prev)
             single = f_ok & (near.sum(axis=1) == 1)  # one candidate: the ordinary MAC, all at once
             v_ok = single & (_vector_mac(cur.L, prev.L)[np.arange(cur.freq.size), j] >= tol_mac)
-            for c in np.flatnonzero(f_ok & ~single):
-                v_ok[c] = _in_span(cur.L[c], prev.L[near[c]]) >= tol_mac
+            multi = np.flatnonzero(f_ok & ~single)  # several candidates: in their span, batched by count
+            counts = near[multi].sum(axis=1)
+            for m in np.unique(counts):
+                cs = multi[counts == m]
+                idx = np.nonzero(near[cs])[1].reshape(cs.size, m)  # row-major: each pole's candidates
+                v_ok[cs] = _in_span_rows(cur.L[cs], prev.L[idx]) >= tol_mac
             st = np.where(f_ok, 1, 0) + (f_ok & d_ok) * 1 + (f_ok & v_ok) * 2
             st = np.where(f_ok & d_ok & v_ok, 4, np.minimum(st, 3))
         out.append(st)
