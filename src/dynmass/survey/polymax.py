@@ -29,8 +29,10 @@ matrices as a serial loop, so the poles do not depend on the number of workers.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -40,6 +42,9 @@ from .._validate import check_allocation
 from ..errors import PhysicsError, SingularSystemError
 
 __all__ = ["PoleSet", "plscf"]
+
+#: ``run(fn, items) -> [fn(x) for x in items]``, serially or on a thread pool
+Runner = Callable[[Callable[[Any], Any], Sequence[Any]], list[Any]]
 
 
 @dataclass
@@ -64,36 +69,50 @@ def _toeplitz_blocks(lag: np.ndarray, p: int) -> np.ndarray:
     return lag[j[None, :] - j[:, None] + p]
 
 
-def _real_lag_products(c: np.ndarray, s: np.ndarray, x: np.ndarray) -> np.ndarray:
+def _serial(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+    """The task runner of one worker: ``[fn(x) for x in items]``."""
+    return [fn(x) for x in items]
+
+
+def _matmul(ab: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    return np.matmul(ab[0], ab[1])
+
+
+def _real_lag_products(c: np.ndarray, s: np.ndarray, x: np.ndarray, run: Runner = _serial) -> np.ndarray:
     """``Re(exp(i w dt d) x)`` summed over the lines for ``d = -p..p`` from the ``d >= 0`` halves.
 
     ``c, s`` (p + 1, n_f): cos and sin of ``w dt d``; ``x`` complex (n_f, k).  With
-    ``Re(e^{+-i phi} x) = cos phi Re x -+ sin phi Im x`` two real GEMMs give all lags.
+    ``Re(e^{+-i phi} x) = cos phi Re x -+ sin phi Im x`` two real GEMMs give all lags
+    (two tasks of ``run``).
     """
-    re, im = c @ x.real, s @ x.imag
+    re, im = run(_matmul, [(c, x.real), (s, x.imag)])
     return np.concatenate([(re + im)[:0:-1], re - im])  # lags -p..-1 then 0..p
 
 
-def _normal_equations(omega_dt: np.ndarray, h: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _normal_equations(omega_dt: np.ndarray, h: np.ndarray, p: int,
+                      run: Runner = _serial) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Lag sums of R, S_o and sum_o T_o up to order p (weighted FRFs ``h`` (n_f, n_out, n_in))."""
     n_f, n_out, n_in = h.shape
     phase = np.arange(p + 1)[:, None] * omega_dt[None, :]
     c, sn = np.cos(phase), np.sin(phase)
     r = np.concatenate([c.sum(axis=1)[:0:-1], c.sum(axis=1)])  # (2p+1,)
-    s = -_real_lag_products(c, sn, h.reshape(n_f, n_out * n_in)).reshape(2 * p + 1, n_out, n_in)
+    s = -_real_lag_products(c, sn, h.reshape(n_f, n_out * n_in), run).reshape(2 * p + 1, n_out, n_in)
     hh = np.matmul(h.transpose(0, 2, 1).conj(), h)  # (n_f, n_in, n_in): the sum over outputs first, batched GEMM
     t = _real_lag_products(c, sn, hh.reshape(n_f, n_in * n_in)).reshape(2 * p + 1, n_in, n_in)
     return r, s, t
 
 
-def _reduced_matrices(r: np.ndarray, s: np.ndarray, t: np.ndarray, pmax: int, orders: list[int]) -> list[np.ndarray]:
+def _reduced_matrices(r: np.ndarray, s: np.ndarray, t: np.ndarray, pmax: int, orders: list[int],
+                      run: Runner = _serial) -> list[np.ndarray]:
     """``M_p = sum_o T_o - S_o^T R^-1 S_o`` for every order ``p`` from the lag sums of order ``pmax``.
 
     The order-``p`` blocks are the leading blocks of the order-``pmax`` ones, and the
     Cholesky factor of ``R`` is nested too, so ``U = chol(R)^-1 [S_1 ... S_n_out]`` is
     computed once: ``sum_o S_o^T R_p^-1 S_o`` is the leading block of
     ``sum_{j <= p} G_j``, ``G_j = sum_o U[j, o]^T U[j, o]`` (one batched BLAS product and
-    a cumulative sum for all orders).
+    a cumulative sum for all orders).  The triangular solve (two halves of the outputs)
+    and the batched product (two halves of ``j``) are two tasks each of ``run``: a fixed
+    split, the same arithmetic for any number of workers.
     """
     n_out, n_in = s.shape[1:]
     n = (pmax + 1) * n_in
@@ -104,8 +123,15 @@ def _reduced_matrices(r: np.ndarray, s: np.ndarray, t: np.ndarray, pmax: int, or
     tt = _toeplitz_blocks(t, pmax)  # (P+1, P+1, n_in, n_in): T[(j, m), (l, n)]
     s_rows = ss.transpose(0, 2, 1, 3).reshape(pmax + 1, n_out * n)  # rows j, columns (o, l, m)
     t_mat = tt.transpose(0, 2, 1, 3).reshape(n, n)
-    u = scipy.linalg.solve_triangular(np.linalg.cholesky(rr), s_rows, lower=True).reshape(pmax + 1, n_out, n)
-    g = np.matmul(u.transpose(0, 2, 1), u)  # (P+1, n, n): G_j, one batched GEMM over the outputs
+    chol, half = np.linalg.cholesky(rr), (n_out // 2) * n
+
+    def solve(cols: slice) -> np.ndarray:
+        return scipy.linalg.solve_triangular(chol, s_rows[:, cols], lower=True, check_finite=False)
+
+    u = np.concatenate(run(solve, [slice(0, half), slice(half, None)]), axis=1).reshape(pmax + 1, n_out, n)
+    mid = (pmax + 2) // 2
+    g = np.concatenate(run(_matmul, [(u[j].transpose(0, 2, 1), u[j]) for j in (slice(0, mid), slice(mid, None))]))
+    # g (P+1, n, n): G_j = U_j^T U_j, batched GEMMs over the outputs
     for j in range(1, pmax + 1):  # cumulative sum in place (np.cumsum along axis 0 is slow here)
         g[j] += g[j - 1]
     out = []
@@ -169,21 +195,22 @@ def plscf(freq: np.ndarray, h: np.ndarray, orders: list[int], fmin: float, fmax:
     """
     if freq.size < 2 or fmax <= 0:
         raise PhysicsError(f"band: expected at least 2 lines in the band, got {freq.size}")
-    rms = np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 2)))
+    rms = np.sqrt(np.mean(h.real**2 + h.imag**2, axis=(0, 2)))
     if np.any(rms == 0):
         raise PhysicsError(f"frf: output {int(np.argmax(rms == 0))} is zero on every line of the band")
-    hw = h / np.maximum(rms, 1e-3 * rms.max())[None, :, None]
+    hw = h * (1.0 / np.maximum(rms, 1e-3 * rms.max()))[None, :, None]
     dt = 1.0 / (2.0 * float(freq.max()))
     omega_dt = 2 * np.pi * freq * dt
     pmax = max(orders)
-    r, s, t = _normal_equations(omega_dt, hw, pmax)
     n_in = h.shape[2]
-    mats = _reduced_matrices(r, s, t, pmax, orders)
     n_workers = worker_count(workers, len(orders))
-    with single_blas_thread():  # one BLAS thread per call: the same arithmetic for any pool size
+    # one BLAS thread per call: the same arithmetic for any pool size
+    with single_blas_thread(), ThreadPoolExecutor(n_workers) as pool:
+        run: Runner = _serial if n_workers == 1 else (lambda fn, items: list(pool.map(fn, items)))
+        r, s, t = _normal_equations(omega_dt, hw, pmax, run)
+        mats = _reduced_matrices(r, s, t, pmax, orders, run)
         if n_workers == 1:
             return [_poles(m, p, n_in, dt, fmin, fmax) for m, p in zip(mats, orders)]
-        with ThreadPoolExecutor(n_workers) as pool:  # largest orders first: the pool ends balanced
-            jobs = {i: pool.submit(_poles, mats[i], orders[i], n_in, dt, fmin, fmax)
-                    for i in sorted(range(len(orders)), key=lambda i: -orders[i])}
-            return [jobs[i].result() for i in range(len(orders))]  # an error: the lowest order's, as in the loop
+        jobs = {i: pool.submit(_poles, mats[i], orders[i], n_in, dt, fmin, fmax)  # largest first: the pool ends balanced
+                for i in sorted(range(len(orders)), key=lambda i: -orders[i])}
+        return [jobs[i].result() for i in range(len(orders))]  # an error: the lowest order's, as in the loop

@@ -163,9 +163,9 @@ def refine_poles(freq: np.ndarray, h: np.ndarray, lam: np.ndarray, q: int, sweep
     lam = lam.astype(complex).copy()
     s_all = 2j * np.pi * freq
     flat = h.reshape(freq.size, -1)
-    rms = np.sqrt(np.mean(np.abs(flat) ** 2, axis=0))
+    rms = np.sqrt(np.mean(flat.real**2 + flat.imag**2, axis=0))
     # each FRF weighted by its RMS; structurally zero ones (symmetry) are not blown up
-    flat = flat / np.maximum(rms, 1e-3 * rms.max())
+    flat = flat * (1.0 / np.maximum(rms, 1e-3 * rms.max()))
     b_all = np.concatenate([flat.real, flat.imag])
     n_workers = worker_count(workers, lam.size)
     with single_blas_thread(), ThreadPoolExecutor(n_workers) as pool:
