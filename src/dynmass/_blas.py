@@ -60,8 +60,8 @@ def single_blas_thread() -> Iterator[None]:
     >>> import numpy as np
     >>> from dynmass.timedomain import single_blas_thread
     >>> with single_blas_thread():
-    ...     float(np.linalg.norm(np.eye(3) @ np.ones(3)) ** 2)
-    3.0
+    ...     float((2.0 * np.eye(3) @ np.ones(3)).sum())
+    6.0
     """
     try:
         from threadpoolctl import threadpool_limits
