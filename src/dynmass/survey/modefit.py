@@ -13,6 +13,7 @@ from ..dofs import as_dofs, index_of
 from ..errors import InputTypeError, LabelError, PhysicsError, ShapeError
 from ..frf import FRF, Accelerance, DynamicMass
 from ..models.modal import ModalModel
+from ._tasks import tasks
 from .lsfd import POWER, lsfd, synthesize
 from .polymax import PoleSet, plscf
 from .refine import refine_poles
@@ -224,7 +225,9 @@ class ModeFit:
             rep = refine_poles(self.frf.freq, self.frf.data, rep, POWER[self.quantity], workers=self.workers)
             for g, lam in zip(groups, rep):
                 self.lam[g] = lam
-        self.shapes, self.lower, self.upper = lsfd(self.frf.freq, self.frf.data, self.lam, self.L, self.quantity, self.residuals)
+        with tasks(self.workers, 2) as (run, _):
+            self.shapes, self.lower, self.upper = lsfd(self.frf.freq, self.frf.data, self.lam, self.L, self.quantity,
+                                                       self.residuals, run)
         return self
 
     # ------------------------------------------------------------- results

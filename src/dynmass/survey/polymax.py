@@ -29,23 +29,16 @@ matrices as a serial loop, so the poles do not depend on the number of workers.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-from .._blas import single_blas_thread, worker_count
 from .._validate import check_allocation
 from ..errors import PhysicsError, SingularSystemError
+from ._tasks import Runner, matmul_task, serial, tasks
 
 __all__ = ["PoleSet", "plscf"]
-
-#: ``run(fn, items) -> [fn(x) for x in items]``, serially or on a thread pool
-Runner = Callable[[Callable[[Any], Any], Sequence[Any]], list[Any]]
-
 
 @dataclass
 class PoleSet:
@@ -69,28 +62,19 @@ def _toeplitz_blocks(lag: np.ndarray, p: int) -> np.ndarray:
     return lag[j[None, :] - j[:, None] + p]
 
 
-def _serial(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
-    """The task runner of one worker: ``[fn(x) for x in items]``."""
-    return [fn(x) for x in items]
-
-
-def _matmul(ab: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    return np.matmul(ab[0], ab[1])
-
-
-def _real_lag_products(c: np.ndarray, s: np.ndarray, x: np.ndarray, run: Runner = _serial) -> np.ndarray:
+def _real_lag_products(c: np.ndarray, s: np.ndarray, x: np.ndarray, run: Runner = serial) -> np.ndarray:
     """``Re(exp(i w dt d) x)`` summed over the lines for ``d = -p..p`` from the ``d >= 0`` halves.
 
     ``c, s`` (p + 1, n_f): cos and sin of ``w dt d``; ``x`` complex (n_f, k).  With
     ``Re(e^{+-i phi} x) = cos phi Re x -+ sin phi Im x`` two real GEMMs give all lags
     (two tasks of ``run``).
     """
-    re, im = run(_matmul, [(c, x.real), (s, x.imag)])
+    re, im = run(matmul_task, [(c, x.real), (s, x.imag)])
     return np.concatenate([(re + im)[:0:-1], re - im])  # lags -p..-1 then 0..p
 
 
 def _normal_equations(omega_dt: np.ndarray, h: np.ndarray, p: int,
-                      run: Runner = _serial) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      run: Runner = serial) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Lag sums of R, S_o and sum_o T_o up to order p (weighted FRFs ``h`` (n_f, n_out, n_in))."""
     n_f, n_out, n_in = h.shape
     phase = np.arange(p + 1)[:, None] * omega_dt[None, :]
@@ -103,7 +87,7 @@ def _normal_equations(omega_dt: np.ndarray, h: np.ndarray, p: int,
 
 
 def _reduced_matrices(r: np.ndarray, s: np.ndarray, t: np.ndarray, pmax: int, orders: list[int],
-                      run: Runner = _serial) -> list[np.ndarray]:
+                      run: Runner = serial) -> list[np.ndarray]:
     """``M_p = sum_o T_o - S_o^T R^-1 S_o`` for every order ``p`` from the lag sums of order ``pmax``.
 
     The order-``p`` blocks are the leading blocks of the order-``pmax`` ones, and the
@@ -130,7 +114,7 @@ def _reduced_matrices(r: np.ndarray, s: np.ndarray, t: np.ndarray, pmax: int, or
 
     u = np.concatenate(run(solve, [slice(0, half), slice(half, None)]), axis=1).reshape(pmax + 1, n_out, n)
     mid = (pmax + 2) // 2
-    g = np.concatenate(run(_matmul, [(u[j].transpose(0, 2, 1), u[j]) for j in (slice(0, mid), slice(mid, None))]))
+    g = np.concatenate(run(matmul_task, [(u[j].transpose(0, 2, 1), u[j]) for j in (slice(0, mid), slice(mid, None))]))
     # g (P+1, n, n): G_j = U_j^T U_j, batched GEMMs over the outputs
     for j in range(1, pmax + 1):  # cumulative sum in place (np.cumsum along axis 0 is slow here)
         g[j] += g[j - 1]
@@ -191,7 +175,7 @@ def plscf(freq: np.ndarray, h: np.ndarray, orders: list[int], fmin: float, fmax:
     Each output is weighted by the inverse of its RMS over the lines (all outputs count
     alike; outputs below 1e-3 of the largest RMS are weighted like it).  Poles are kept when stable (``Re lambda < 0``) with ``fmin <= f_n <= fmax``.
     ``workers``: threads for the orders' eigenvalue problems (``None``: the CPUs
-    available, see :func:`dynmass._blas.worker_count`; 1: a serial loop).
+    available, see :mod:`dynmass.survey._tasks`; 1: a serial loop).
     """
     if freq.size < 2 or fmax <= 0:
         raise PhysicsError(f"band: expected at least 2 lines in the band, got {freq.size}")
@@ -203,13 +187,11 @@ def plscf(freq: np.ndarray, h: np.ndarray, orders: list[int], fmin: float, fmax:
     omega_dt = 2 * np.pi * freq * dt
     pmax = max(orders)
     n_in = h.shape[2]
-    n_workers = worker_count(workers, len(orders))
-    # one BLAS thread per call: the same arithmetic for any pool size
-    with single_blas_thread(), ThreadPoolExecutor(n_workers) as pool:
-        run: Runner = _serial if n_workers == 1 else (lambda fn, items: list(pool.map(fn, items)))
+    # one BLAS thread per call and fixed splits: the same arithmetic for any pool size
+    with tasks(workers, len(orders)) as (run, pool):
         r, s, t = _normal_equations(omega_dt, hw, pmax, run)
         mats = _reduced_matrices(r, s, t, pmax, orders, run)
-        if n_workers == 1:
+        if pool is None:
             return [_poles(m, p, n_in, dt, fmin, fmax) for m, p in zip(mats, orders)]
         jobs = {i: pool.submit(_poles, mats[i], orders[i], n_in, dt, fmin, fmax)  # largest first: the pool ends balanced
                 for i in sorted(range(len(orders)), key=lambda i: -orders[i])}

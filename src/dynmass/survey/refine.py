@@ -24,11 +24,10 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .._blas import single_blas_thread, worker_count
+from ._tasks import Runner, matmul_halves, serial, tasks
 
 __all__ = ["refine_poles"]
 
@@ -45,11 +44,11 @@ def _columns(s: np.ndarray, q: int, lam: np.ndarray, residuals: bool = True) -> 
     return np.concatenate([g.real, g.imag])
 
 
-def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _solve(a: np.ndarray, b: np.ndarray, run: Runner = serial) -> np.ndarray:
     scale = np.linalg.norm(a, axis=0)
     scale[scale == 0] = 1.0
     q, r = np.linalg.qr(a / scale)
-    return np.linalg.solve(r, q.T @ b) / scale[:, None]
+    return np.linalg.solve(r, matmul_halves(q.T, b, run)) / scale[:, None]
 
 
 def _uncaptured(s: np.ndarray, sq: np.ndarray, lam: np.ndarray, b: np.ndarray, bb: float) -> np.ndarray:
@@ -157,8 +156,8 @@ def refine_poles(freq: np.ndarray, h: np.ndarray, lam: np.ndarray, q: int, sweep
     """Refined poles (same order as ``lam``) of the FRFs ``h`` (n_f, n_out, n_in).
 
     Within a sweep the poles are refined independently (Jacobi) against the same global
-    fit, on ``workers`` threads (see :func:`dynmass._blas.worker_count`), each numpy
-    call with one BLAS thread: the result does not depend on the number of workers.
+    fit, on ``workers`` threads (see :mod:`dynmass.survey._tasks`): the result does
+    not depend on the number of workers.
     """
     lam = lam.astype(complex).copy()
     s_all = 2j * np.pi * freq
@@ -167,12 +166,10 @@ def refine_poles(freq: np.ndarray, h: np.ndarray, lam: np.ndarray, q: int, sweep
     # each FRF weighted by its RMS; structurally zero ones (symmetry) are not blown up
     flat = flat * (1.0 / np.maximum(rms, 1e-3 * rms.max()))
     b_all = np.concatenate([flat.real, flat.imag])
-    n_workers = worker_count(workers, lam.size)
-    with single_blas_thread(), ThreadPoolExecutor(n_workers) as pool:
+    with tasks(workers, lam.size) as (run, _):
         for _ in range(sweeps):
             a_all = _columns(s_all, q, lam)
-            coef = _solve(a_all, b_all)
+            coef = _solve(a_all, b_all, run)
             one = functools.partial(_refine_one, lam=lam, freq=freq, q=q, a_all=a_all, b_all=b_all, coef=coef)
-            lam = np.array(list(pool.map(one, range(lam.size))) if n_workers > 1 else [one(r) for r in range(lam.size)],
-                           dtype=complex)
+            lam = np.array(run(one, range(lam.size)), dtype=complex)
     return lam
