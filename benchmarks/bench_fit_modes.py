@@ -12,6 +12,8 @@ orders 1..60 ("orders up to 60", issue 17):
                         refinement, poly-reference LSFD with residuals
     dm.fit_modes 1..30  the same with p = 1..30 (4..120 poles): the same largest model
                         as sdypy-EMA's (120 poles)
+    ... serial          the same with workers=1 (default: a thread per CPU available, see
+                        below)
     sdypy-EMA           Model(..., pol_order_high=60).get_poles('lscf'): its orders k = 1..60
                         are scalar common denominators of degree 2 k (2..120 poles), 60
                         models, over the 400 FRFs; select_closest_poles(true frequencies,
@@ -28,13 +30,25 @@ once (one triangular solve, one batched product over the outputs, a cumulative s
 The peers are given the true frequencies to pick from (manual picking); dm.fit_modes
 picks by itself.  Pole errors: for each true mode, the relative frequency and damping
 error of the picked pole; shapes: MAC of the mode shapes with the true ones.
+Threads: dm.fit_modes runs the independent tasks -- the orders' eigenvalue problems
+(most of the cost), the poles of a refinement sweep, fixed halves of the large
+products -- on ``--workers`` threads (default: the CPUs this process may use), one BLAS
+thread each; the floor runs its orders' eigenvalue problems on the same number of
+threads (the same arithmetic on the same cores), and both are also run serially
+(``serial`` rows).  The peers are single-threaded Python loops (sdypy-EMA) or
+single-threaded (PolyPy, one BLAS thread): the wall-time ratios of the pooled rows
+count dm's use of the second core, the CPU-time ratios and the serial rows do not.
 Timing: the runs are interleaved, best of ``--repeat`` (3) for dm.fit_modes, sdypy-EMA and
 the bare-numpy floors (the same method written plainly, no refinement), SDynPy once in a
-subprocess (it is slow, and its import -- vtk, Qt -- may crash without a display: then
-it is reported unavailable).  Wall and CPU seconds are printed: with one BLAS thread
-the CPU time is the work done, whatever the machine load.
+subprocess (it is slow).  SDynPy's import calls ``repr(pyvista.GPUInfo())``
+(``sdynpy/core/sdynpy_geometry.py``), which opens a VTK OpenGL render window and
+segfaults without a display (``QT_QPA_PLATFORM=offscreen`` does not help: the window
+is VTK's, not Qt's); the child stubs ``pyvista.GPUInfo`` to raise the RuntimeError that
+SDynPy itself treats as "no GPU" (plotting disabled, nothing of the fit touches it).
+If it still fails, the reason is printed.  Wall and CPU seconds are printed: with one
+BLAS thread the CPU time is the work done, whatever the machine load.
 
-Run: ``python benchmarks/bench_fit_modes.py [--threads 1] [--repeat 3] [--skip-peers]``
+Run: ``python benchmarks/bench_fit_modes.py [--threads 1] [--workers N] [--repeat 3] [--skip-peers]``
 Install the peers with ``pip install sdypy-EMA sdynpy`` (bench extra only).
 Target: dm.fit_modes at least 5x faster than each peer, pole errors no larger.
 """
