@@ -29,6 +29,7 @@ matrices as a serial loop, so the poles do not depend on the number of workers.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,7 +71,16 @@ def _real_lag_products(c: np.ndarray, s: np.ndarray, x: np.ndarray, run: Runner 
     (two tasks of ``run``).
     """
     re, im = run(matmul_task, [(c, x.real), (s, x.imag)])
-    return np.concatenate([(re + im)[:0:-1], re - im])  # lags -p..-1 then 0..p
+    return _lags(re, im)
+
+
+def _lags(re: np.ndarray, im: np.ndarray) -> np.ndarray:
+    """Lags ``-p..-1`` then ``0..p`` from ``re = c @ Re x`` and ``im = s @ Im x``."""
+    return np.concatenate([(re + im)[:0:-1], re - im])
+
+
+def _call(fn: Callable[[], np.ndarray]) -> np.ndarray:
+    return fn()
 
 
 def _normal_equations(omega_dt: np.ndarray, h: np.ndarray, p: int,
@@ -78,17 +88,19 @@ def _normal_equations(omega_dt: np.ndarray, h: np.ndarray, p: int,
     """Lag sums of R, S_o and sum_o T_o up to order p (weighted FRFs ``h`` (n_f, n_out, n_in))."""
     n_f, n_out, n_in = h.shape
     phase = np.arange(p + 1)[:, None] * omega_dt[None, :]
-    c, sn = np.cos(phase), np.sin(phase)
+    c, sn = run(_call, [lambda: np.cos(phase), lambda: np.sin(phase)])
     r = np.concatenate([c.sum(axis=1)[:0:-1], c.sum(axis=1)])  # (2p+1,)
-    s = -_real_lag_products(c, sn, h.reshape(n_f, n_out * n_in), run).reshape(2 * p + 1, n_out, n_in)
-    hh = np.matmul(h.transpose(0, 2, 1).conj(), h)  # (n_f, n_in, n_in): the sum over outputs first, batched GEMM
+    x = h.reshape(n_f, n_out * n_in)
+    # the two lag GEMMs of S and the batched (n_f, n_in, n_in) GEMM of sum_o h^H h: three tasks
+    re, im, hh = run(_call, [lambda: c @ x.real, lambda: sn @ x.imag, lambda: np.matmul(h.transpose(0, 2, 1).conj(), h)])
+    s = -_lags(re, im).reshape(2 * p + 1, n_out, n_in)
     t = _real_lag_products(c, sn, hh.reshape(n_f, n_in * n_in)).reshape(2 * p + 1, n_in, n_in)
     return r, s, t
 
 
-def _reduced_matrices(r: np.ndarray, s: np.ndarray, t: np.ndarray, pmax: int, orders: list[int],
-                      run: Runner = serial) -> list[np.ndarray]:
-    """``M_p = sum_o T_o - S_o^T R^-1 S_o`` for every order ``p`` from the lag sums of order ``pmax``.
+def _reduced_matrices(r: np.ndarray, s: np.ndarray, t: np.ndarray, pmax: int,
+                      run: Runner = serial) -> tuple[np.ndarray, np.ndarray]:
+    """``T`` and the cumulative ``G`` giving ``M_p = sum_o T_o - S_o^T R^-1 S_o`` of every order (:func:`_reduced`).
 
     The order-``p`` blocks are the leading blocks of the order-``pmax`` ones, and the
     Cholesky factor of ``R`` is nested too, so ``U = chol(R)^-1 [S_1 ... S_n_out]`` is
@@ -118,12 +130,19 @@ def _reduced_matrices(r: np.ndarray, s: np.ndarray, t: np.ndarray, pmax: int, or
     # g (P+1, n, n): G_j = U_j^T U_j, batched GEMMs over the outputs
     for j in range(1, pmax + 1):  # cumulative sum in place (np.cumsum along axis 0 is slow here)
         g[j] += g[j - 1]
-    out = []
-    for p in orders:
-        k = (p + 1) * n_in
-        m = t_mat[:k, :k] - g[p, :k, :k]
-        out.append(0.5 * (m + m.T))
-    return out
+    return t_mat, g
+
+
+def _reduced(t_mat: np.ndarray, g: np.ndarray, p: int, n_in: int) -> np.ndarray:
+    """``M_p``: the leading ``(p + 1) n_in`` block of ``T - G_p`` (symmetrised)."""
+    k = (p + 1) * n_in
+    m = t_mat[:k, :k] - g[p, :k, :k]
+    return 0.5 * (m + m.T)
+
+
+def _order_poles(t_mat: np.ndarray, g: np.ndarray, p: int, n_in: int, dt: float, fmin: float, fmax: float) -> PoleSet:
+    """The poles of order ``p`` (one task of the pool)."""
+    return _poles(_reduced(t_mat, g, p, n_in), p, n_in, dt, fmin, fmax)
 
 
 def _poles(m: np.ndarray, p: int, n_in: int, dt: float, fmin: float, fmax: float) -> PoleSet:
@@ -190,9 +209,9 @@ def plscf(freq: np.ndarray, h: np.ndarray, orders: list[int], fmin: float, fmax:
     # one BLAS thread per call and fixed splits: the same arithmetic for any pool size
     with tasks(workers, len(orders)) as (run, pool):
         r, s, t = _normal_equations(omega_dt, hw, pmax, run)
-        mats = _reduced_matrices(r, s, t, pmax, orders, run)
+        t_mat, g = _reduced_matrices(r, s, t, pmax, run)
         if pool is None:
-            return [_poles(m, p, n_in, dt, fmin, fmax) for m, p in zip(mats, orders)]
-        jobs = {i: pool.submit(_poles, mats[i], orders[i], n_in, dt, fmin, fmax)  # largest first: the pool ends balanced
+            return [_order_poles(t_mat, g, p, n_in, dt, fmin, fmax) for p in orders]
+        jobs = {i: pool.submit(_order_poles, t_mat, g, orders[i], n_in, dt, fmin, fmax)  # largest first: balanced
                 for i in sorted(range(len(orders)), key=lambda i: -orders[i])}
         return [jobs[i].result() for i in range(len(orders))]  # an error: the lowest order's, as in the loop
