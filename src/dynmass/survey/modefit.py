@@ -182,10 +182,15 @@ class ModeFit:
         ps, tf, td, tv = self.poles[k], *self.tols
         cand = np.flatnonzero(self.status[k] == 4)
         keep: list[int] = []
-        for c in cand:
-            hits = sum(bool(np.any((np.abs(p.freq - ps.freq[c]) <= tf * ps.freq[c]) & (np.abs(p.zeta - ps.zeta[c]) <= td * ps.zeta[c])))
-                       for p in self.poles)
-            if hits < min_persistence * len(self.poles):
+        # orders holding a pole within the tolerances of each candidate: all orders' poles at once
+        f_all, z_all = (np.concatenate([getattr(p, a) for p in self.poles] + [np.zeros(1)]) for a in ("freq", "zeta"))
+        starts = np.cumsum([0] + [p.freq.size for p in self.poles[:-1]])
+        sizes = np.array([p.freq.size for p in self.poles])
+        fc, zc = ps.freq[cand, None], ps.zeta[cand, None]
+        close = (np.abs(f_all[None] - fc) <= tf * fc) & (np.abs(z_all[None] - zc) <= td * zc)
+        hits = (np.logical_or.reduceat(close, starts, axis=1) & (sizes > 0)[None]).sum(axis=1)  # (n_cand,)
+        for c, n_hit in zip(cand, hits):
+            if n_hit < min_persistence * len(self.poles):
                 continue
             near = [j for j in keep if abs(ps.freq[j] - ps.freq[c]) <= tf * ps.freq[c]]
             if _in_span(ps.L[c], ps.L[near]) < tv:
