@@ -13,7 +13,7 @@ from ..dofs import as_dofs, index_of
 from ..errors import InputTypeError, LabelError, PhysicsError, ShapeError
 from ..frf import FRF, Accelerance, DynamicMass
 from ..models.modal import ModalModel
-from ._tasks import tasks
+from ._tasks import Runner, serial, tasks
 from .lsfd import POWER, lsfd, synthesize
 from .polymax import PoleSet, plscf
 from .refine import refine_poles
@@ -56,34 +56,39 @@ def _in_span_rows(v: np.ndarray, bases: np.ndarray) -> np.ndarray:
     return captured / np.maximum(np.sum(np.abs(v) ** 2, axis=1), 1e-300)
 
 
-def _stability(poles: list[PoleSet], tol_freq: float, tol_damp: float, tol_mac: float) -> list[np.ndarray]:
+def _pair_status(prev: PoleSet, cur: PoleSet, tol_freq: float, tol_damp: float, tol_mac: float) -> np.ndarray:
+    """Status codes of the poles of ``cur`` against the previous order ``prev`` (see :func:`_stability`)."""
+    st = np.zeros(cur.freq.size, int)
+    if not (prev.freq.size and cur.freq.size):
+        return st
+    j = np.argmin(np.abs(cur.freq[:, None] - prev.freq[None, :]), axis=1)
+    f_ok = np.abs(cur.freq - prev.freq[j]) <= tol_freq * cur.freq
+    d_ok = np.abs(cur.zeta - prev.zeta[j]) <= tol_damp * cur.zeta
+    near = np.abs(cur.freq[:, None] - prev.freq[None, :]) <= tol_freq * cur.freq[:, None]  # (n_cur, n_prev)
+    single = f_ok & (near.sum(axis=1) == 1)  # one candidate: the ordinary MAC, all at once
+    v_ok = single & (_vector_mac(cur.L, prev.L)[np.arange(cur.freq.size), j] >= tol_mac)
+    multi = np.flatnonzero(f_ok & ~single)  # several candidates: in their span, batched by count
+    counts = near[multi].sum(axis=1)
+    for m in np.unique(counts):
+        cs = multi[counts == m]
+        idx = np.nonzero(near[cs])[1].reshape(cs.size, m)  # row-major: each pole's candidates
+        v_ok[cs] = _in_span_rows(cur.L[cs], prev.L[idx]) >= tol_mac
+    st = np.where(f_ok, 1, 0) + (f_ok & d_ok) * 1 + (f_ok & v_ok) * 2
+    return np.where(f_ok & d_ok & v_ok, 4, np.minimum(st, 3))
+
+
+def _stability(poles: list[PoleSet], tol_freq: float, tol_damp: float, tol_mac: float,
+               run: Runner = serial) -> list[np.ndarray]:
     """Status code (index into :data:`STATUS`) of every pole against the previous order.
 
     Vector stability: the participation vector lies (to ``tol_mac``) in the span of the
     participation vectors of the previous order's poles within the frequency tolerance
     -- the MAC for an isolated mode, and independent of the (arbitrary) basis a repeated
-    root comes out in.
+    root comes out in.  The pairs of consecutive orders are independent tasks of ``run``.
     """
-    out = [np.zeros(poles[0].freq.size, int)]
-    for prev, cur in itertools.pairwise(poles):
-        st = np.zeros(cur.freq.size, int)
-        if prev.freq.size and cur.freq.size:
-            j = np.argmin(np.abs(cur.freq[:, None] - prev.freq[None, :]), axis=1)
-            f_ok = np.abs(cur.freq - prev.freq[j]) <= tol_freq * cur.freq
-            d_ok = np.abs(cur.zeta - prev.zeta[j]) <= tol_damp * cur.zeta
-            near = np.abs(cur.freq[:, None] - prev.freq[None, :]) <= tol_freq * cur.freq[:, None]  # (n_cur, n_prev)
-            single = f_ok & (near.sum(axis=1) == 1)  # one candidate: the ordinary MAC, all at once
-            v_ok = single & (_vector_mac(cur.L, prev.L)[np.arange(cur.freq.size), j] >= tol_mac)
-            multi = np.flatnonzero(f_ok & ~single)  # several candidates: in their span, batched by count
-            counts = near[multi].sum(axis=1)
-            for m in np.unique(counts):
-                cs = multi[counts == m]
-                idx = np.nonzero(near[cs])[1].reshape(cs.size, m)  # row-major: each pole's candidates
-                v_ok[cs] = _in_span_rows(cur.L[cs], prev.L[idx]) >= tol_mac
-            st = np.where(f_ok, 1, 0) + (f_ok & d_ok) * 1 + (f_ok & v_ok) * 2
-            st = np.where(f_ok & d_ok & v_ok, 4, np.minimum(st, 3))
-        out.append(st)
-    return out
+    pairs = list(itertools.pairwise(poles))
+    return [np.zeros(poles[0].freq.size, int),
+            *run(lambda pc: _pair_status(pc[0], pc[1], tol_freq, tol_damp, tol_mac), pairs)]
 
 
 def _mpc(psi: np.ndarray) -> np.ndarray:
@@ -432,7 +437,8 @@ def fit_modes(
     if n_f * n_out < (order_list[-1] + 1) * n_in:
         warnings.warn(f"orders: order {order_list[-1]} has more unknowns than the {n_f} lines x {n_out} outputs constrain", stacklevel=2)
     poles = plscf(band_frf.freq, band_frf.data, order_list, fmin, fmax, workers)
-    status = _stability(poles, tol_freq, tol_damp, tol_mac)
+    with tasks(workers, len(poles)) as (run, _):
+        status = _stability(poles, tol_freq, tol_damp, tol_mac, run)
     fit = ModeFit(band_frf, quantity, poles, status, (tol_freq, tol_damp, tol_mac), res, bool(refine), workers)
     if select == "auto":
         fit.auto_select(min_persistence=min_persistence)
