@@ -12,8 +12,6 @@ orders 1..60 ("orders up to 60", issue 17):
                         refinement, poly-reference LSFD with residuals
     dm.fit_modes 1..30  the same with p = 1..30 (4..120 poles): the same largest model
                         as sdypy-EMA's (120 poles)
-    ... serial          the same with workers=1 (default: a thread per CPU available, see
-                        below)
     sdypy-EMA           Model(..., pol_order_high=60).get_poles('lscf'): its orders k = 1..60
                         are scalar common denominators of degree 2 k (2..120 poles), 60
                         models, over the 400 FRFs; select_closest_poles(true frequencies,
@@ -30,14 +28,6 @@ once (one triangular solve, one batched product over the outputs, a cumulative s
 The peers are given the true frequencies to pick from (manual picking); dm.fit_modes
 picks by itself.  Pole errors: for each true mode, the relative frequency and damping
 error of the picked pole; shapes: MAC of the mode shapes with the true ones.
-Threads: dm.fit_modes runs the independent tasks -- the orders' eigenvalue problems
-(most of the cost), the poles of a refinement sweep, fixed halves of the large
-products -- on ``--workers`` threads (default: the CPUs this process may use), one BLAS
-thread each; the floor runs its orders' eigenvalue problems on the same number of
-threads (the same arithmetic on the same cores), and both are also run serially
-(``serial`` rows).  The peers are single-threaded Python loops (sdypy-EMA) or
-single-threaded (PolyPy, one BLAS thread): the wall-time ratios of the pooled rows
-count dm's use of the second core, the CPU-time ratios and the serial rows do not.
 Timing: the runs are interleaved, best of ``--repeat`` (3) for dm.fit_modes, sdypy-EMA and
 the bare-numpy floors (the same method written plainly, no refinement), SDynPy once in a
 subprocess (it is slow).  SDynPy's import calls ``repr(pyvista.GPUInfo())``
@@ -48,7 +38,7 @@ SDynPy itself treats as "no GPU" (plotting disabled, nothing of the fit touches 
 If it still fails, the reason is printed.  Wall and CPU seconds are printed: with one
 BLAS thread the CPU time is the work done, whatever the machine load.
 
-Run: ``python benchmarks/bench_fit_modes.py [--threads 1] [--workers N] [--repeat 3] [--skip-peers]``
+Run: ``python benchmarks/bench_fit_modes.py [--threads 1] [--repeat 3] [--skip-peers]``
 Install the peers with ``pip install sdypy-EMA sdynpy`` (bench extra only).
 Target: dm.fit_modes at least 5x faster than each peer, pole errors no larger.
 """
@@ -63,7 +53,6 @@ import os
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 from _threads import set_blas_threads
 
@@ -74,8 +63,6 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")  # SDynPy imports Qt
 import numpy as np
 
 import dynmass as dm
-from dynmass._blas import worker_count
-from dynmass.timedomain import single_blas_thread
 
 N_OUT, N_REF, N_LINES, ORDER = 100, 4, 4000, 60
 BAND = (5.0, 195.0)
@@ -127,9 +114,9 @@ def errors(f_true: np.ndarray, z_true: np.ndarray, f_fit: np.ndarray, z_fit: np.
     return (max(ef) if ef else np.nan), (max(ez) if ez else np.nan), miss
 
 
-def run_dynmass(frf: dm.Accelerance, order: int = ORDER, workers: int | None = None) -> Run:
+def run_dynmass(frf: dm.Accelerance, order: int = ORDER) -> Run:
     t0 = _clock()
-    fit = dm.fit_modes(frf, band=BAND, orders=order, workers=workers)
+    fit = dm.fit_modes(frf, band=BAND, orders=order)
     mm = fit.to_modal_model()
     return _since(t0), fit.freq, fit.zeta, mm.shapes
 
@@ -208,15 +195,13 @@ def run_polypy() -> Run | str:
     return tuple(r["time"]), np.array(r["freq"]), np.array(r["zeta"]), np.array(r["shapes"]) + 1j * np.array(r["shapes_imag"])
 
 
-def run_floor(frf: dm.Accelerance, f_true: np.ndarray, order: int = ORDER, workers: int = 1) -> Run:
+def run_floor(frf: dm.Accelerance, f_true: np.ndarray, order: int = ORDER) -> Run:
     """Bare-numpy floor: pLSCF normal equations, reduced per order, eigenvalues, one LSFD solve.
 
     Written plainly (no refinement, no stabilisation, no selection logic): the lag sums
     by one complex GEMM, ``M_p = T - sum_o S_o^T R^-1 S_o`` of every order from one
     Cholesky solve at the highest order and a cumulative sum (the blocks are nested), ``alpha``
-    and the companion eigenvalues (eigenvectors at the highest order only; the orders on
-    ``workers`` threads, largest first, one BLAS thread each: the concurrency
-    dm.fit_modes uses, so the same arithmetic on the same cores); the poles nearest the true
+    and the companion eigenvalues (eigenvectors at the highest order only); the poles nearest the true
     frequencies, their participation vectors, and one least-squares solve for the
     residues of all FRFs (free residues, lower/upper residuals).
     """
@@ -237,8 +222,7 @@ def run_floor(frf: dm.Accelerance, f_true: np.ndarray, order: int = ORDER, worke
     t_mat = t_lag[d].transpose(0, 2, 1, 3).reshape(nb, nb)
     u = np.linalg.solve(np.linalg.cholesky(r_lag[d]), s_rows).reshape(order + 1, n_out, nb)  # nested in the order
     g = np.cumsum(u.transpose(0, 2, 1) @ u, axis=0)
-
-    def order_poles(p: int) -> tuple[np.ndarray, np.ndarray | None]:
+    for p in range(1, order + 1):
         k = p * n_in
         m = t_mat[: k + n_in, : k + n_in] - g[p, : k + n_in, : k + n_in]
         alpha = -np.linalg.solve(m[:k, :k], m[:k, k:])
@@ -246,16 +230,13 @@ def run_floor(frf: dm.Accelerance, f_true: np.ndarray, order: int = ORDER, worke
         comp[: k - n_in, n_in:] = np.eye(k - n_in)
         comp[k - n_in:, :] = -alpha.reshape(p, n_in, n_in).transpose(2, 0, 1).reshape(n_in, k)
         if p < order:
-            return np.linalg.eigvals(comp), None  # the stabilisation diagram needs every order's poles
-        return np.linalg.eig(comp)
-
-    with single_blas_thread(), ThreadPoolExecutor(workers) as pool:
-        results = list(pool.map(order_poles, range(order, 0, -1)))  # every order's, the highest first
-    z, vec = results[0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = np.log(z) / dt
-    ok = (lam.imag > 0) & (lam.real < 0)
-    lam, L = lam[ok], vec[:n_in, ok].T
+            np.linalg.eigvals(comp)  # the stabilisation diagram needs every order's poles
+        else:
+            z, vec = np.linalg.eig(comp)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                lam = np.log(z) / dt
+            ok = (lam.imag > 0) & (lam.real < 0)
+            lam, L = lam[ok], vec[:n_in, ok].T
     pick = np.unique([int(np.argmin(np.abs(np.abs(lam) / (2 * np.pi) - ft))) for ft in f_true])
     lam, L = lam[pick], L[pick]
     s = 2j * np.pi * f
@@ -286,7 +267,6 @@ def main() -> None:
     ap.add_argument("--threads", default="1")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--skip-peers", action="store_true")
-    ap.add_argument("--workers", type=int, default=None, help="threads of the orders (default: the CPUs available)")
     ap.add_argument("--polypy-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.polypy_child:
@@ -297,16 +277,12 @@ def main() -> None:
     import dynmass.survey  # noqa: F401  (the import is not part of the timing)
 
     half = ORDER // 2
-    nw = worker_count(args.workers, ORDER)
-    top, top1 = f"dm.fit_modes 1..{ORDER}", f"dm.fit_modes 1..{ORDER} serial"
-    cands = {top: lambda: run_dynmass(frf, ORDER, nw),
-             top1: lambda: run_dynmass(frf, ORDER, 1),
-             f"dm.fit_modes 1..{half}": lambda: run_dynmass(frf, half, nw)}
+    cands = {f"dm.fit_modes 1..{ORDER}": lambda: run_dynmass(frf),
+             f"dm.fit_modes 1..{half}": lambda: run_dynmass(frf, half)}
     if not args.skip_peers:
         cands["sdypy-EMA LSCF/LSFD"] = lambda: run_sdypy(frf, ft)
-    cands[f"floor 1..{ORDER}"] = lambda: run_floor(frf, ft, ORDER, nw)
-    cands[f"floor 1..{ORDER} serial"] = lambda: run_floor(frf, ft, ORDER, 1)
-    cands[f"floor 1..{half}"] = lambda: run_floor(frf, ft, half, nw)
+    cands[f"floor 1..{ORDER}"] = lambda: run_floor(frf, ft)
+    cands[f"floor 1..{half}"] = lambda: run_floor(frf, ft, half)
     load0 = os.getloadavg()
     runs: dict[str, list[Run]] = {k: [] for k in cands}
     for _ in range(args.repeat):  # interleaved: the machine load drifts, ratios of the same round count
@@ -316,22 +292,21 @@ def main() -> None:
     if not isinstance(polypy, str):
         runs[f"SDynPy PolyPy 1..{ORDER}"] = [polypy]
     print(f"{N_OUT} outputs x {N_REF} references x {N_LINES} lines, band {BAND[0]:g}..{BAND[1]:g} Hz, 1 % noise, "
-          f"{os.environ.get('OPENBLAS_NUM_THREADS')} BLAS thread(s), {nw} worker thread(s) for the orders "
-          f"('serial': 1); best of {args.repeat} interleaved rounds "
+          f"{os.environ.get('OPENBLAS_NUM_THREADS')} BLAS thread(s); best of {args.repeat} interleaved rounds "
           "(wall / CPU seconds of each round)")
     for k, v in runs.items():
-        print(f"  {k:<30} " + ", ".join(f"{r[0][0]:.2f}/{r[0][1]:.2f}" for r in v))
-    print(f"{'method':<30} {'wall (s)':>9} {'CPU (s)':>8} {'max df/f':>10} {'max dz/z':>9} {'missed':>6} {'min MAC':>8}")
+        print(f"  {k:<24} " + ", ".join(f"{r[0][0]:.2f}/{r[0][1]:.2f}" for r in v))
+    print(f"{'method':<24} {'wall (s)':>9} {'CPU (s)':>8} {'max df/f':>10} {'max dz/z':>9} {'missed':>6} {'min MAC':>8}")
     best = {k: (min(r[0][0] for r in v), min(r[0][1] for r in v)) for k, v in runs.items()}
     for name, v in runs.items():
         _, f_fit, z_fit, shapes = min(v, key=lambda r: r[0][0])
         ef, ez, miss = errors(ft, zt, np.asarray(f_fit), np.asarray(z_fit))
-        print(f"{name:<30} {best[name][0]:9.2f} {best[name][1]:8.2f} {ef:10.2e} {ez:9.2e} {miss:6d} "
+        print(f"{name:<24} {best[name][0]:9.2f} {best[name][1]:8.2f} {ef:10.2e} {ez:9.2e} {miss:6d} "
               f"{shape_mac(true, np.asarray(f_fit), shapes):8.4f}")
     if isinstance(polypy, str):
         print(f"SDynPy: {polypy}")
-    pairs = [(top, f"floor 1..{ORDER}"), (top1, f"floor 1..{ORDER} serial"), (f"dm.fit_modes 1..{half}", f"floor 1..{half}")]
-    for dm_k, fl_k in pairs:
+    for o in (ORDER, half):
+        dm_k, fl_k = f"dm.fit_modes 1..{o}", f"floor 1..{o}"
         print(f"{dm_k}: / {fl_k} = {best[dm_k][0] / best[fl_k][0]:.2f} wall, {best[dm_k][1] / best[fl_k][1]:.2f} CPU")
         for peer in ("sdypy-EMA LSCF/LSFD", f"SDynPy PolyPy 1..{ORDER}"):
             if peer in best:

@@ -143,9 +143,6 @@ def test_bad_inputs_are_refused() -> None:
         fit_modes(frf.inv())
     with pytest.raises(dm.errors.InputTypeError, match="quantity"):
         fit_modes(frf, quantity="force")
-    for bad in (0, 1.5, True):
-        with pytest.raises(dm.errors.InputTypeError, match="workers"):
-            fit_modes(frf, workers=bad)
     fit = fit_modes(frf.sel(out=[(1, 1), (2, 1)], inp=[(3, 1)]), orders=10)
     with pytest.raises(dm.errors.LabelError, match="driving_points"):
         fit.to_modal_model()
@@ -190,20 +187,19 @@ def test_poles_are_the_eigenvalues_of_the_textbook_companion() -> None:
     np.testing.assert_allclose(np.sort_complex(got.lam), lam, rtol=1e-10)
 
 
-def test_concurrent_orders_give_the_serial_poles() -> None:
-    """The orders' eigenvalue problems on a thread pool: the same poles as the serial loop (to 1e-13)."""
-    rng = np.random.default_rng(11)
-    true = dm.ModalModel(rng.standard_normal((12, 5)), [11.0, 17.0, 23.0, 31.0, 37.0], [0.02, 0.01, 0.03, 0.015, 0.02],
-                         dofs=[(k + 1, 3) for k in range(12)])
-    a = true.accelerance(np.linspace(2.0, 50.0, 900), inp=[(1, 3), (5, 3), (9, 3)])
-    frf = dm.Accelerance(a.freq, a.data * (1 + 0.01 * rng.standard_normal(a.shape)), a.out, a.inp)
-    serial = fit_modes(frf, band=(5.0, 45.0), orders=24, workers=1)
-    for workers in (2, 3):
-        pooled = fit_modes(frf, band=(5.0, 45.0), orders=24, workers=workers)
-        assert sum(p.lam.size for p in serial.poles) > 100  # many poles of many orders are compared
-        for ps, pp in zip(serial.poles, pooled.poles, strict=True):
-            assert ps.order == pp.order and ps.lam.shape == pp.lam.shape
-            np.testing.assert_allclose(pp.lam, ps.lam, rtol=1e-13, atol=0)
-            np.testing.assert_allclose(np.abs(pp.L), np.abs(ps.L), rtol=1e-13, atol=1e-13)
-        np.testing.assert_allclose(pooled.lam, serial.lam, rtol=1e-13, atol=0)
-        assert all(np.array_equal(a, b) for a, b in zip(serial.status, pooled.status, strict=True))
+def test_batched_span_check_is_the_least_squares_projection() -> None:
+    """_in_span_rows (one batched SVD, used by the stability marks) = |P v|^2 / |v|^2 of the lstsq projector."""
+    from dynmass.survey.modefit import _in_span_rows
+
+    rng = np.random.default_rng(5)
+    bases = rng.standard_normal((6, 2, 4)) + 1j * rng.standard_normal((6, 2, 4))
+    bases[3, 1] = 2.0 * bases[3, 0]  # a rank-deficient pair (a repeated root's duplicate vector)
+    v = rng.standard_normal((6, 4)) + 1j * rng.standard_normal((6, 4))
+    v[0] = 0.3 * bases[0, 0] - 1.2j * bases[0, 1]  # in the span: 1
+    ref = []
+    for b, x in zip(bases, v):
+        coef = np.linalg.lstsq(b.T, x, rcond=None)[0]
+        ref.append(np.sum(np.abs(b.T @ coef) ** 2) / np.sum(np.abs(x) ** 2))
+    got = _in_span_rows(v, bases)
+    np.testing.assert_allclose(got, ref, rtol=1e-12)
+    assert abs(got[0] - 1.0) < 1e-12 and got.min() < 0.9  # the check can fail both ways

@@ -20,7 +20,6 @@ import numpy as np
 import scipy.linalg
 
 from .._validate import check_allocation
-from ._tasks import Runner, matmul_halves, serial
 
 __all__ = ["lsfd"]
 
@@ -47,13 +46,11 @@ def _design(freq: np.ndarray, lam: np.ndarray, L: np.ndarray, q: int, residuals:
 
 
 def lsfd(
-    freq: np.ndarray, h: np.ndarray, lam: np.ndarray, L: np.ndarray, quantity: str, residuals: tuple[str, ...],
-    run: Runner = serial,
+    freq: np.ndarray, h: np.ndarray, lam: np.ndarray, L: np.ndarray, quantity: str, residuals: tuple[str, ...]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mode shapes ``psi`` (n_out, N) and residuals ``LR``, ``UR`` (n_out, n_in) of ``h`` (n_f, n_out, n_in).
 
-    A residual not asked for is returned as zeros.  ``run``: the product with the
-    outputs in two tasks (:mod:`dynmass.survey._tasks`).
+    A residual not asked for is returned as zeros.
     """
     n_f, n_out, n_in = h.shape
     n = lam.size
@@ -65,7 +62,7 @@ def lsfd(
     scale = np.linalg.norm(a, axis=0)
     scale[scale == 0] = 1.0
     q_mat, r_mat = np.linalg.qr(a / scale)  # one thin QR of the shared design, then one GEMM for all outputs
-    x = scipy.linalg.solve_triangular(r_mat, matmul_halves(q_mat.T, b, run), check_finite=False) / scale[:, None]  # (n_col, n_out)
+    x = scipy.linalg.solve_triangular(r_mat, q_mat.T @ b, check_finite=False) / scale[:, None]  # (n_col, n_out)
     psi = (x[:n] + 1j * x[n : 2 * n]).T
     k = 2 * n
     lr = np.zeros((n_out, n_in))

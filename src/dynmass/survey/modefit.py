@@ -13,7 +13,6 @@ from ..dofs import as_dofs, index_of
 from ..errors import InputTypeError, LabelError, PhysicsError, ShapeError
 from ..frf import FRF, Accelerance, DynamicMass
 from ..models.modal import ModalModel
-from ._tasks import Runner, serial, tasks
 from .lsfd import POWER, lsfd, synthesize
 from .polymax import PoleSet, plscf
 from .refine import refine_poles
@@ -77,18 +76,16 @@ def _pair_status(prev: PoleSet, cur: PoleSet, tol_freq: float, tol_damp: float, 
     return np.where(f_ok & d_ok & v_ok, 4, np.minimum(st, 3))
 
 
-def _stability(poles: list[PoleSet], tol_freq: float, tol_damp: float, tol_mac: float,
-               run: Runner = serial) -> list[np.ndarray]:
+def _stability(poles: list[PoleSet], tol_freq: float, tol_damp: float, tol_mac: float) -> list[np.ndarray]:
     """Status code (index into :data:`STATUS`) of every pole against the previous order.
 
     Vector stability: the participation vector lies (to ``tol_mac``) in the span of the
     participation vectors of the previous order's poles within the frequency tolerance
     -- the MAC for an isolated mode, and independent of the (arbitrary) basis a repeated
-    root comes out in.  The pairs of consecutive orders are independent tasks of ``run``.
+    root comes out in.
     """
-    pairs = list(itertools.pairwise(poles))
     return [np.zeros(poles[0].freq.size, int),
-            *run(lambda pc: _pair_status(pc[0], pc[1], tol_freq, tol_damp, tol_mac), pairs)]
+            *(_pair_status(prev, cur, tol_freq, tol_damp, tol_mac) for prev, cur in itertools.pairwise(poles))]
 
 
 def _mpc(psi: np.ndarray) -> np.ndarray:
@@ -132,10 +129,9 @@ class ModeFit:
     """
 
     def __init__(self, frf: Accelerance, quantity: str, poles: list[PoleSet], status: list[np.ndarray],
-                 tols: tuple[float, float, float], residuals: tuple[str, ...], refine: bool = True,
-                 workers: int | None = None) -> None:
+                 tols: tuple[float, float, float], residuals: tuple[str, ...], refine: bool = True) -> None:
         self.frf, self.quantity, self.poles, self.status = frf, quantity, poles, status
-        self.tols, self.residuals, self.refine, self.workers = tols, residuals, refine, workers
+        self.tols, self.residuals, self.refine = tols, residuals, refine
         self.selected: list[tuple[int, int]] = []
         self.lam = np.zeros(0, complex)
         self.L = np.zeros((0, frf.shape[2]), complex)
@@ -232,12 +228,10 @@ class ModeFit:
         if self.refine and self.lam.size:
             groups = _clusters(np.abs(self.lam), self.tols[0] / 5)
             rep = np.array([self.lam[g].mean() for g in groups])
-            rep = refine_poles(self.frf.freq, self.frf.data, rep, POWER[self.quantity], workers=self.workers)
+            rep = refine_poles(self.frf.freq, self.frf.data, rep, POWER[self.quantity])
             for g, lam in zip(groups, rep):
                 self.lam[g] = lam
-        with tasks(self.workers, 2) as (run, _):
-            self.shapes, self.lower, self.upper = lsfd(self.frf.freq, self.frf.data, self.lam, self.L, self.quantity,
-                                                       self.residuals, run)
+        self.shapes, self.lower, self.upper = lsfd(self.frf.freq, self.frf.data, self.lam, self.L, self.quantity, self.residuals)
         return self
 
     # ------------------------------------------------------------- results
@@ -366,7 +360,6 @@ def fit_modes(
     residuals: Any = ("lower", "upper"),
     min_persistence: float = 0.25,
     refine: bool = True,
-    workers: int | None = None,
 ) -> ModeFit:
     """Modes from FRFs: pLSCF (PolyMAX) poles over model orders, stabilisation, LSFD shapes.
 
@@ -394,10 +387,6 @@ def fit_modes(
     refine : bool
         Refine the selected poles by output-error least squares on the lines around
         each (:mod:`dynmass.survey.refine`); the pLSCF values stay in ``lam_plscf``.
-    workers : int, optional
-        Threads for the model orders' eigenvalue problems and the pole refinement
-        (default: the CPUs this process may use; 1: serial).  Each task runs with one
-        BLAS thread (process-wide meanwhile), so the poles do not depend on it.
 
     Returns
     -------
@@ -426,8 +415,6 @@ def fit_modes(
     res = tuple(residuals)
     if any(r not in ("lower", "upper") for r in res):
         raise InputTypeError(f"residuals: expected a subset of ('lower', 'upper'), got {residuals!r}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1):
-        raise InputTypeError(f"workers: expected None (all available CPUs) or a thread count >= 1, got {workers!r}")
     if isinstance(orders, (int, np.integer)):
         orders = list(range(1, int(orders) + 1))
     order_list = sorted({int(o) for o in np.atleast_1d(as_array(orders, "orders", ndim=(0, 1)))})
@@ -436,10 +423,9 @@ def fit_modes(
     n_f, n_out, n_in = band_frf.shape
     if n_f * n_out < (order_list[-1] + 1) * n_in:
         warnings.warn(f"orders: order {order_list[-1]} has more unknowns than the {n_f} lines x {n_out} outputs constrain", stacklevel=2)
-    poles = plscf(band_frf.freq, band_frf.data, order_list, fmin, fmax, workers)
-    with tasks(workers, len(poles)) as (run, _):
-        status = _stability(poles, tol_freq, tol_damp, tol_mac, run)
-    fit = ModeFit(band_frf, quantity, poles, status, (tol_freq, tol_damp, tol_mac), res, bool(refine), workers)
+    poles = plscf(band_frf.freq, band_frf.data, order_list, fmin, fmax)
+    status = _stability(poles, tol_freq, tol_damp, tol_mac)
+    fit = ModeFit(band_frf, quantity, poles, status, (tol_freq, tol_damp, tol_mac), res, bool(refine))
     if select == "auto":
         fit.auto_select(min_persistence=min_persistence)
     elif select is not None:

@@ -22,12 +22,9 @@ kept only if it lowers the objective.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 
 import numpy as np
-
-from ._tasks import Runner, matmul_halves, serial, tasks
 
 __all__ = ["refine_poles"]
 
@@ -44,11 +41,11 @@ def _columns(s: np.ndarray, q: int, lam: np.ndarray, residuals: bool = True) -> 
     return np.concatenate([g.real, g.imag])
 
 
-def _solve(a: np.ndarray, b: np.ndarray, run: Runner = serial) -> np.ndarray:
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     scale = np.linalg.norm(a, axis=0)
     scale[scale == 0] = 1.0
     q, r = np.linalg.qr(a / scale)
-    return np.linalg.solve(r, matmul_halves(q.T, b, run)) / scale[:, None]
+    return np.linalg.solve(r, q.T @ b) / scale[:, None]
 
 
 def _uncaptured(s: np.ndarray, sq: np.ndarray, lam: np.ndarray, b: np.ndarray, bb: float) -> np.ndarray:
@@ -126,39 +123,8 @@ def _newton_2d(cost: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, scale: 
     return x, f, f0
 
 
-def _refine_one(r: int, lam: np.ndarray, freq: np.ndarray, q: int, a_all: np.ndarray, b_all: np.ndarray,
-                coef: np.ndarray) -> complex:
-    """Pole ``r`` refined against the global fit ``coef`` of the design ``a_all`` (its old value if not improved)."""
-    n = lam.size
-    wn, zeta = abs(lam[r]), -lam[r].real / abs(lam[r])
-    near = np.abs(freq - wn / (2 * np.pi)) <= max(3.0 * zeta * wn, 0.02 * wn) / (2 * np.pi)
-    if near.sum() < 8:
-        return complex(lam[r])
-    rows = np.concatenate([near, near])
-    mine = np.zeros(a_all.shape[1], bool)
-    mine[[r, n + r]] = True
-    b = b_all[rows] - a_all[rows][:, ~mine] @ coef[~mine]  # the other modes and residuals removed
-    s = 2j * np.pi * freq[near]
-    sq, bb = s**q, float(np.sum(b * b))
-
-    def cost(x: np.ndarray) -> np.ndarray:
-        return _uncaptured(s, sq, (x[:, 0] + 1j * x[:, 1]) * wn, b, bb)
-
-    x, f, f0 = _newton_2d(cost, np.array([lam[r].real, lam[r].imag]) / wn, zeta)
-    cand = complex(x[0], x[1]) * wn
-    if cand.real < 0 < cand.imag and abs(abs(cand) - wn) < 0.05 * wn and f <= f0:
-        return cand
-    return complex(lam[r])
-
-
-def refine_poles(freq: np.ndarray, h: np.ndarray, lam: np.ndarray, q: int, sweeps: int = 2,
-                 workers: int | None = None) -> np.ndarray:
-    """Refined poles (same order as ``lam``) of the FRFs ``h`` (n_f, n_out, n_in).
-
-    Within a sweep the poles are refined independently (Jacobi) against the same global
-    fit, on ``workers`` threads (see :mod:`dynmass.survey._tasks`): the result does
-    not depend on the number of workers.
-    """
+def refine_poles(freq: np.ndarray, h: np.ndarray, lam: np.ndarray, q: int, sweeps: int = 2) -> np.ndarray:
+    """Refined poles (same order as ``lam``) of the FRFs ``h`` (n_f, n_out, n_in)."""
     lam = lam.astype(complex).copy()
     s_all = 2j * np.pi * freq
     flat = h.reshape(freq.size, -1)
@@ -166,10 +132,31 @@ def refine_poles(freq: np.ndarray, h: np.ndarray, lam: np.ndarray, q: int, sweep
     # each FRF weighted by its RMS; structurally zero ones (symmetry) are not blown up
     flat = flat * (1.0 / np.maximum(rms, 1e-3 * rms.max()))
     b_all = np.concatenate([flat.real, flat.imag])
-    with tasks(workers, lam.size) as (run, _):
-        for _ in range(sweeps):
-            a_all = _columns(s_all, q, lam)
-            coef = _solve(a_all, b_all, run)
-            one = functools.partial(_refine_one, lam=lam, freq=freq, q=q, a_all=a_all, b_all=b_all, coef=coef)
-            lam = np.array(run(one, range(lam.size)), dtype=complex)
+    n = lam.size
+    for _ in range(sweeps):
+        a_all = _columns(s_all, q, lam)
+        coef = _solve(a_all, b_all)
+        new_lam = lam.copy()
+        for r in range(n):
+            wn, zeta = abs(lam[r]), -lam[r].real / abs(lam[r])
+            near = np.abs(freq - wn / (2 * np.pi)) <= max(3.0 * zeta * wn, 0.02 * wn) / (2 * np.pi)
+            if near.sum() < 8:
+                continue
+            rows = np.concatenate([near, near])
+            mine = np.zeros(a_all.shape[1], bool)
+            mine[[r, n + r]] = True
+            b = b_all[rows] - a_all[rows][:, ~mine] @ coef[~mine]  # the other modes and residuals removed
+            s = s_all[near]
+            bb = float(np.sum(b * b))
+
+            def cost(x: np.ndarray, s: np.ndarray = s, sq: np.ndarray = s**q, b: np.ndarray = b, wn: float = wn,
+                     bb: float = bb) -> np.ndarray:
+                return _uncaptured(s, sq, (x[:, 0] + 1j * x[:, 1]) * wn, b, bb)
+
+            x0 = np.array([lam[r].real, lam[r].imag]) / wn
+            x, f, f0 = _newton_2d(cost, x0, zeta)
+            cand = complex(x[0], x[1]) * wn
+            if cand.real < 0 < cand.imag and abs(abs(cand) - wn) < 0.05 * wn and f <= f0:
+                new_lam[r] = cand
+        lam = new_lam
     return lam

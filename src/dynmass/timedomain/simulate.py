@@ -44,10 +44,13 @@ system re-discretised when a parameter moved by more than ``nl_rtol``.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import math
 import os
+import re
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -56,7 +59,6 @@ import scipy.linalg as sla
 import scipy.optimize
 
 from .._atomic import atomic_path
-from .._blas import single_blas_thread
 from .._validate import check_allocation
 from ..errors import InputTypeError, PhysicsError, ShapeError
 from ..units import G
@@ -73,6 +75,64 @@ __all__ = ["Rig", "TimeResult", "simulate", "example_setup", "single_blas_thread
 
 #: blocks per chunk of precomputed carrier responses / post-pass products
 _CHUNK = 512
+
+_BLAS_SYMBOLS = (
+    ("scipy_openblas_set_num_threads64_", "scipy_openblas_get_num_threads64_"),
+    ("scipy_openblas_set_num_threads", "scipy_openblas_get_num_threads"),
+    ("openblas_set_num_threads", "openblas_get_num_threads"),
+)
+_blas_handles: list[tuple[Any, Any]] | None = None
+
+
+def _openblas_handles() -> list[tuple[Any, Any]]:
+    """(set, get) thread-count functions of the OpenBLAS libraries loaded in this process."""
+    global _blas_handles
+    if _blas_handles is not None:
+        return _blas_handles
+    found: list[tuple[Any, Any]] = []
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = sorted({m.group(1) for line in fh if (m := re.search(r"(/\S*openblas\S*\.so\S*)", line))})
+        for path in paths:
+            lib = ctypes.CDLL(path)
+            for set_name, get_name in _BLAS_SYMBOLS:
+                if hasattr(lib, set_name) and hasattr(lib, get_name):
+                    fset, fget = getattr(lib, set_name), getattr(lib, get_name)
+                    fset.argtypes, fset.restype, fget.restype = [ctypes.c_int], None, ctypes.c_int
+                    found.append((fset, fget))
+                    break
+    except (OSError, AttributeError):  # pragma: no cover - not Linux / not OpenBLAS
+        found = []
+    _blas_handles = found
+    return found
+
+
+@contextlib.contextmanager
+def single_blas_thread() -> Iterator[None]:
+    """Run the block loop with one BLAS thread (small matrices: threads only cost time).
+
+    Uses ``threadpoolctl`` when installed, else the OpenBLAS libraries loaded by numpy
+    and scipy directly; a no-op when neither is available.  Use it around a real-time
+    loop of :meth:`Rig.advance` too.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        threadpool_limits = None
+    if threadpool_limits is not None:  # pragma: no cover - optional dependency
+        with threadpool_limits(1, user_api="blas"):
+            yield
+        return
+    handles = _openblas_handles()
+    saved = [fget() for _, fget in handles]
+    for fset, _ in handles:
+        fset(1)
+    try:
+        yield
+    finally:
+        for (fset, _), n in zip(handles, saved):
+            fset(max(1, int(n)))
+
 
 def _squarings(phi: np.ndarray, n: int) -> list[np.ndarray]:
     """``[Phi, Phi^2, Phi^4, ...]`` up to the largest power of two below ``n``."""
