@@ -36,7 +36,9 @@ segfaults without a display (``QT_QPA_PLATFORM=offscreen`` does not help: the wi
 is VTK's, not Qt's); the child stubs ``pyvista.GPUInfo`` to raise the RuntimeError that
 SDynPy itself treats as "no GPU" (plotting disabled, nothing of the fit touches it).
 If it still fails, the reason is printed.  Wall and CPU seconds are printed: with one
-BLAS thread the CPU time is the work done, whatever the machine load.
+BLAS thread the CPU time is the work done, whatever the machine load.  Last, the
+"concurrency" line times the eigenvalue problems of the 60 orders (matrices of the same
+sizes) serially, on 2 threads and on 2 processes: why dm.fit_modes runs them serially.
 
 Run: ``python benchmarks/bench_fit_modes.py [--threads 1] [--repeat 3] [--skip-peers]``
 Install the peers with ``pip install sdypy-EMA sdynpy`` (bench extra only).
@@ -254,6 +256,46 @@ def run_floor(frf: dm.Accelerance, f_true: np.ndarray, order: int = ORDER) -> Ru
     return el, np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam), (psi * np.exp(-1j * np.angle(psi[:1]))).real
 
 
+def _eigvals_orders(mats: list[np.ndarray]) -> int:
+    for a in mats:
+        np.linalg.eigvals(a)
+    return 0
+
+
+def concurrency_check(repeat: int = 3) -> str:
+    """The 60 orders' eigenvalue problems (random matrices of the sizes 4..240) serially, on 2 threads, on 2 processes.
+
+    Why ``dm.fit_modes`` runs them serially: LAPACK releases the GIL, yet two threads
+    do not overlap them (OpenBLAS serialises concurrent small BLAS calls: dhseqr's), two
+    processes do -- on a free second core.
+    """
+    import multiprocessing as mp
+    import threading
+
+    rng = np.random.default_rng(0)
+    mats = [rng.standard_normal((4 * p, 4 * p)) for p in range(ORDER, 0, -1)]
+    halves = [mats[0::2], mats[1::2]]
+    ts, tt, tp = [], [], []
+    with mp.get_context("fork").Pool(2) as pool:
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            _eigvals_orders(mats)
+            ts.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            th = [threading.Thread(target=_eigvals_orders, args=(h,)) for h in halves]
+            for t in th:
+                t.start()
+            for t in th:
+                t.join()
+            tt.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            pool.map(_eigvals_orders, halves)
+            tp.append(time.perf_counter() - t0)
+    s, t, p = min(ts), min(tt), min(tp)
+    return (f"eigenvalue problems of orders 1..{ORDER} (sizes 4..{4 * ORDER}): serial {s:.3f} s, 2 threads {t:.3f} s "
+            f"({s / t:.2f}x), 2 processes {p:.3f} s ({s / p:.2f}x)")
+
+
 def shape_mac(true: dm.ModalModel, f_fit: np.ndarray, shapes: np.ndarray) -> float:
     """Smallest MAC of a true in-band mode with the fitted shape of its nearest pole."""
     if shapes.size == 0 or shapes.shape[1] != f_fit.size:
@@ -314,6 +356,7 @@ def main() -> None:
                 ratio = best[peer][0] / best[dm_k][0]
                 print(f"    {peer} / {dm_k} = {ratio:.1f}x wall (rounds {rounds}), "
                       f"{best[peer][1] / best[dm_k][1]:.1f}x CPU  (target 5x: {'met' if ratio >= 5 else 'not met'})")
+    print("concurrency: " + concurrency_check())
     print("load average before: " + " ".join(f"{x:.2f}" for x in load0)
           + ", after: " + " ".join(f"{x:.2f}" for x in os.getloadavg()) + f" ({os.cpu_count()} cores)")
 
