@@ -272,6 +272,8 @@ def concurrency_check(repeat: int = 3) -> str:
     import multiprocessing as mp
     import threading
 
+    if "fork" not in mp.get_all_start_methods():
+        return "skipped (no fork start method on this platform)"
     rng = np.random.default_rng(0)
     mats = [rng.standard_normal((4 * p, 4 * p)) for p in range(ORDER, 0, -1)]
     halves = [mats[0::2], mats[1::2]]
