@@ -185,3 +185,21 @@ def test_poles_are_the_eigenvalues_of_the_textbook_companion() -> None:
     assert lam.size >= 2  # the check can fail: there are stable poles to compare
     got = polymax._poles(m, p, n_in, dt, 0.0, 1.0 / dt)
     np.testing.assert_allclose(np.sort_complex(got.lam), lam, rtol=1e-10)
+
+
+def test_batched_span_check_is_the_least_squares_projection() -> None:
+    """_in_span_rows (one batched SVD, used by the stability marks) = |P v|^2 / |v|^2 of the lstsq projector."""
+    from dynmass.survey.modefit import _in_span_rows
+
+    rng = np.random.default_rng(5)
+    bases = rng.standard_normal((6, 2, 4)) + 1j * rng.standard_normal((6, 2, 4))
+    bases[3, 1] = 2.0 * bases[3, 0]  # a rank-deficient pair (a repeated root's duplicate vector)
+    v = rng.standard_normal((6, 4)) + 1j * rng.standard_normal((6, 4))
+    v[0] = 0.3 * bases[0, 0] - 1.2j * bases[0, 1]  # in the span: 1
+    ref = []
+    for b, x in zip(bases, v):
+        coef = np.linalg.lstsq(b.T, x, rcond=None)[0]
+        ref.append(np.sum(np.abs(b.T @ coef) ** 2) / np.sum(np.abs(x) ** 2))
+    got = _in_span_rows(v, bases)
+    np.testing.assert_allclose(got, ref, rtol=1e-12)
+    assert abs(got[0] - 1.0) < 1e-12 and got.min() < 0.9  # the check can fail both ways

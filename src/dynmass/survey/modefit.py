@@ -40,6 +40,43 @@ def _in_span(v: np.ndarray, basis: np.ndarray) -> float:
     return float(np.sum(np.abs(u.conj().T @ v) ** 2) / max(float(np.sum(np.abs(v) ** 2)), 1e-300))
 
 
+def _in_span_rows(v: np.ndarray, bases: np.ndarray) -> np.ndarray:
+    """:func:`_in_span` of each row ``v[i]`` (n, k) in the span of ``bases[i]`` (n, m, k): one batched SVD.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> bases = np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]] * 2)
+    >>> np.round(_in_span_rows(np.array([[1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]), bases), 12).tolist()
+    [1.0, 0.5]
+    """
+    u, sv, _ = np.linalg.svd(bases.transpose(0, 2, 1), full_matrices=False)  # u (n, k, r)
+    keep = sv > 1e-8 * sv[:, :1]
+    captured = np.sum(np.abs(np.einsum("nkr,nk->nr", u.conj(), v)) ** 2 * keep, axis=1)
+    return captured / np.maximum(np.sum(np.abs(v) ** 2, axis=1), 1e-300)
+
+
+def _pair_status(prev: PoleSet, cur: PoleSet, tol_freq: float, tol_damp: float, tol_mac: float) -> np.ndarray:
+    """Status codes of the poles of ``cur`` against the previous order ``prev`` (see :func:`_stability`)."""
+    st = np.zeros(cur.freq.size, int)
+    if not (prev.freq.size and cur.freq.size):
+        return st
+    j = np.argmin(np.abs(cur.freq[:, None] - prev.freq[None, :]), axis=1)
+    f_ok = np.abs(cur.freq - prev.freq[j]) <= tol_freq * cur.freq
+    d_ok = np.abs(cur.zeta - prev.zeta[j]) <= tol_damp * cur.zeta
+    near = np.abs(cur.freq[:, None] - prev.freq[None, :]) <= tol_freq * cur.freq[:, None]  # (n_cur, n_prev)
+    single = f_ok & (near.sum(axis=1) == 1)  # one candidate: the ordinary MAC, all at once
+    v_ok = single & (_vector_mac(cur.L, prev.L)[np.arange(cur.freq.size), j] >= tol_mac)
+    multi = np.flatnonzero(f_ok & ~single)  # several candidates: in their span, batched by count
+    counts = near[multi].sum(axis=1)
+    for m in np.unique(counts):
+        cs = multi[counts == m]
+        idx = np.nonzero(near[cs])[1].reshape(cs.size, m)  # row-major: each pole's candidates
+        v_ok[cs] = _in_span_rows(cur.L[cs], prev.L[idx]) >= tol_mac
+    st = np.where(f_ok, 1, 0) + (f_ok & d_ok) * 1 + (f_ok & v_ok) * 2
+    return np.where(f_ok & d_ok & v_ok, 4, np.minimum(st, 3))
+
+
 def _stability(poles: list[PoleSet], tol_freq: float, tol_damp: float, tol_mac: float) -> list[np.ndarray]:
     """Status code (index into :data:`STATUS`) of every pole against the previous order.
 
@@ -48,22 +85,8 @@ def _stability(poles: list[PoleSet], tol_freq: float, tol_damp: float, tol_mac: 
     -- the MAC for an isolated mode, and independent of the (arbitrary) basis a repeated
     root comes out in.
     """
-    out = [np.zeros(poles[0].freq.size, int)]
-    for prev, cur in itertools.pairwise(poles):
-        st = np.zeros(cur.freq.size, int)
-        if prev.freq.size and cur.freq.size:
-            j = np.argmin(np.abs(cur.freq[:, None] - prev.freq[None, :]), axis=1)
-            f_ok = np.abs(cur.freq - prev.freq[j]) <= tol_freq * cur.freq
-            d_ok = np.abs(cur.zeta - prev.zeta[j]) <= tol_damp * cur.zeta
-            near = np.abs(cur.freq[:, None] - prev.freq[None, :]) <= tol_freq * cur.freq[:, None]  # (n_cur, n_prev)
-            single = f_ok & (near.sum(axis=1) == 1)  # one candidate: the ordinary MAC, all at once
-            v_ok = single & (_vector_mac(cur.L, prev.L)[np.arange(cur.freq.size), j] >= tol_mac)
-            for c in np.flatnonzero(f_ok & ~single):
-                v_ok[c] = _in_span(cur.L[c], prev.L[near[c]]) >= tol_mac
-            st = np.where(f_ok, 1, 0) + (f_ok & d_ok) * 1 + (f_ok & v_ok) * 2
-            st = np.where(f_ok & d_ok & v_ok, 4, np.minimum(st, 3))
-        out.append(st)
-    return out
+    return [np.zeros(poles[0].freq.size, int),
+            *(_pair_status(prev, cur, tol_freq, tol_damp, tol_mac) for prev, cur in itertools.pairwise(poles))]
 
 
 def _mpc(psi: np.ndarray) -> np.ndarray:
@@ -161,10 +184,15 @@ class ModeFit:
         ps, tf, td, tv = self.poles[k], *self.tols
         cand = np.flatnonzero(self.status[k] == 4)
         keep: list[int] = []
-        for c in cand:
-            hits = sum(bool(np.any((np.abs(p.freq - ps.freq[c]) <= tf * ps.freq[c]) & (np.abs(p.zeta - ps.zeta[c]) <= td * ps.zeta[c])))
-                       for p in self.poles)
-            if hits < min_persistence * len(self.poles):
+        # orders holding a pole within the tolerances of each candidate: all orders' poles at once
+        f_all, z_all = (np.concatenate([getattr(p, a) for p in self.poles] + [np.zeros(1)]) for a in ("freq", "zeta"))
+        starts = np.cumsum([0] + [p.freq.size for p in self.poles[:-1]])
+        sizes = np.array([p.freq.size for p in self.poles])
+        fc, zc = ps.freq[cand, None], ps.zeta[cand, None]
+        close = (np.abs(f_all[None] - fc) <= tf * fc) & (np.abs(z_all[None] - zc) <= td * zc)
+        hits = (np.logical_or.reduceat(close, starts, axis=1) & (sizes > 0)[None]).sum(axis=1)  # (n_cand,)
+        for c, n_hit in zip(cand, hits):
+            if n_hit < min_persistence * len(self.poles):
                 continue
             near = [j for j in keep if abs(ps.freq[j] - ps.freq[c]) <= tf * ps.freq[c]]
             if _in_span(ps.L[c], ps.L[near]) < tv:

@@ -159,10 +159,10 @@ def plscf(freq: np.ndarray, h: np.ndarray, orders: list[int], fmin: float, fmax:
     """
     if freq.size < 2 or fmax <= 0:
         raise PhysicsError(f"band: expected at least 2 lines in the band, got {freq.size}")
-    rms = np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 2)))
+    rms = np.sqrt(np.mean(h.real**2 + h.imag**2, axis=(0, 2)))
     if np.any(rms == 0):
         raise PhysicsError(f"frf: output {int(np.argmax(rms == 0))} is zero on every line of the band")
-    hw = h / np.maximum(rms, 1e-3 * rms.max())[None, :, None]
+    hw = h * (1.0 / np.maximum(rms, 1e-3 * rms.max()))[None, :, None]
     dt = 1.0 / (2.0 * float(freq.max()))
     omega_dt = 2 * np.pi * freq * dt
     pmax = max(orders)
