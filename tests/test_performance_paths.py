@@ -110,7 +110,8 @@ def test_keep_freed_memory_reuses_freed_arrays_instead_of_page_faulting_them_afr
     """With distributed's ``MALLOC_TRIM_THRESHOLD_=64 KiB`` every 8 MB array is mmapped and
     page-faulted afresh (thousands of faults); after ``keep_freed_memory`` the freed
     block is reused (a few faults at most)."""
-    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536", "PYTHONPATH": os.pathsep.join(sys.path)}
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}  # a local cluster's nanny may have set them
+    env.update({"MALLOC_TRIM_THRESHOLD_": "65536", "PYTHONPATH": os.pathsep.join(sys.path)})
     faults = {}
     for mode in ("default", "keep"):
         out = subprocess.run([sys.executable, "-c", _FAULTS, mode], env=env, capture_output=True, text=True, check=True)
