@@ -20,9 +20,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import dynmass as dm
-from dynmass.errors import DynmassError, FileFormatError
+from dynmass.errors import AllocationError, DynmassError, FileFormatError
 from dynmass.io import ModelCheckWarning
 from dynmass.testing import assert_frf_close
+
+#: what a reader may raise on a corrupt or hostile file: a format error, or -- a size field
+#: mutated into a plausible but huge declared size -- the read-budget refusal, before allocating
+REFUSED = (FileFormatError, AllocationError)
 
 F = np.geomspace(1.0, 300.0, 400)
 FUZZ = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -239,7 +243,7 @@ def test_fuzz_op4_reader_only_raises_file_format_error(tmp_path, files, data):
     p.write_bytes(blob)
     try:
         out = dm.io.read_op4(p)
-    except FileFormatError:
+    except REFUSED:
         return
     assert all(isinstance(v, np.ndarray) and v.ndim == 2 for v in out.values())
 
@@ -474,7 +478,7 @@ def test_fuzz_uff_reader_only_raises_file_format_error(tmp_path, files, data):
     p.write_bytes(blob)
     try:
         dm.io.read_uff(p)
-    except FileFormatError:
+    except REFUSED:
         pass
 
 
@@ -577,7 +581,7 @@ def test_fuzz_netcdf_reader_only_raises_file_format_error(tmp_path, files, data)
     p.write_bytes(blob)
     try:
         dm.io.load(p)
-    except FileFormatError:
+    except REFUSED:
         pass
 
 
@@ -638,7 +642,7 @@ def test_fuzz_csv_reader_only_raises_file_format_error(tmp_path, files, data):
     p.write_bytes(blob)
     try:
         dm.io.read_time_csv(p)
-    except FileFormatError:
+    except REFUSED:
         pass
 
 
@@ -729,7 +733,7 @@ def test_fuzz_study_reader_only_raises_file_format_error(tmp_path, text):
     p.write_text(text, encoding="utf-8")
     try:
         dm.io.load_study(p)
-    except FileFormatError:
+    except REFUSED:
         pass
 
 

@@ -272,3 +272,26 @@ def truncation(fmax: Any, n_modes: Any) -> tuple[float | None, int | None]:
         if f < 0:
             raise PhysicsError(f"fmax: expected a frequency >= 0 Hz, got {f:g}")
     return f, count(n_modes, "n_modes", minimum=0)
+
+
+def truncation_mask(freq: np.ndarray, fmax: Any, n_modes: Any, keep_always: np.ndarray | None = None) -> np.ndarray:
+    """Modes a ``truncate(fmax, n_modes)`` keeps: ``freq <= fmax`` and among the first ``n_modes``.
+
+    ``keep_always`` (bool per mode, e.g. the rigid modes) are kept whatever the limits;
+    ``fmax`` and ``n_modes`` are checked by :func:`truncation`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> truncation_mask(np.array([0.0, 5.0, 50.0, 80.0]), 60.0, 2, np.array([True, False, False, False])).tolist()
+    [True, True, False, False]
+    """
+    f, n = truncation(fmax, n_modes)
+    keep = np.ones(freq.size, bool)
+    if f is not None:
+        keep &= freq <= f
+    if n is not None:
+        keep &= np.arange(freq.size) < n
+    if keep_always is not None:
+        keep |= keep_always
+    return keep

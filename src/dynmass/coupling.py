@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from ._validate import as_array, as_freq, check_symmetric, count, solve_lines, truncation
+from ._validate import as_array, as_freq, check_symmetric, count, solve_lines, truncation_mask
 from .dofs import DOF, as_dofs, format_dof, index_of
 from .errors import InputTypeError, LabelError, PhysicsError, ShapeError
 from .frf import FRF, Accelerance, DynamicMass, check_same_grid
@@ -653,13 +653,7 @@ class CombinedModes(ModalModel):
 
     def truncate(self, fmax: float | None = None, n_modes: int | None = None) -> CombinedModes:
         """Keep the system modes with ``freq <= fmax`` and/or the first ``n_modes`` (rigid modes kept)."""
-        fmax, n_modes = truncation(fmax, n_modes)
-        keep = np.ones(self.n_modes, bool)
-        if fmax is not None:
-            keep &= self.freq <= fmax
-        if n_modes is not None:
-            keep &= np.arange(self.n_modes) < n_modes
-        keep |= self.rigid
+        keep = truncation_mask(self.freq, fmax, n_modes, self.rigid)
         return self._subset(keep)
 
     def sel(self, dofs: Any) -> CombinedModes:

@@ -14,7 +14,7 @@ from .._validate import (
     check_posdef,
     check_possemidef,
     per_mode,
-    truncation,
+    truncation_mask,
 )
 from ..dofs import DOF, as_dofs, dofs, format_dof, index_of
 from ..errors import FrequencyGridError, LabelError, PhysicsError, ShapeError
@@ -345,12 +345,7 @@ class CraigBampton:
 
     def truncate(self, fmax: float | None = None, n_modes: int | None = None) -> CraigBampton:
         """Keep the modes below ``fmax`` Hz and/or the first ``n_modes``."""
-        fmax, n_modes = truncation(fmax, n_modes)
-        keep = np.ones(self.n_modes, bool)
-        if fmax is not None:
-            keep &= self.freq <= fmax
-        if n_modes is not None:
-            keep &= np.arange(self.n_modes) < n_modes
+        keep = truncation_mask(self.freq, fmax, n_modes)
         n_b = len(self.boundary)
         rec = None
         if self.recovery is not None:

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import as_array, as_freq, check_allocation, check_symmetric, per_mode, solve_lines, truncation
+from .._validate import as_array, as_freq, check_allocation, check_symmetric, per_mode, solve_lines, truncation_mask
 from ..dofs import DOF, as_dofs, index_of
 from ..errors import InputTypeError, LabelError, PhysicsError, ShapeError
 from ..frf import Accelerance, DynamicMass
@@ -187,13 +187,7 @@ class ModalModel:
 
     def truncate(self, fmax: float | None = None, n_modes: int | None = None) -> ModalModel:
         """Keep the modes with ``freq <= fmax`` and/or the first ``n_modes`` (rigid modes always kept)."""
-        fmax, n_modes = truncation(fmax, n_modes)
-        keep = np.ones(self.n_modes, bool)
-        if fmax is not None:
-            keep &= self.freq <= fmax
-        if n_modes is not None:
-            keep &= np.arange(self.n_modes) < n_modes
-        keep |= self.rigid
+        keep = truncation_mask(self.freq, fmax, n_modes, self.rigid)
         damping = None if self.damping is None else self.damping[np.ix_(keep, keep)]
         return ModalModel(
             self.shapes[:, keep], self.freq[keep], self.zeta[keep], self.gen_mass[keep], self.dofs, damping,
