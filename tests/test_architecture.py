@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 SRC = Path(__file__).resolve().parents[1] / "src" / "dynmass"
 MAX_LINES = 120
 
@@ -88,3 +90,17 @@ def test_the_io_shims_load_the_moved_names_only_when_asked_for() -> None:
         "    else:\n"
         "        raise AssertionError(mod)\n"
     )
+
+
+@pytest.mark.parametrize("module, name", [("dynmass.timedomain.plant", "example_plant"),
+                                          ("dynmass.timedomain.shaker", "example_shaker"),
+                                          ("dynmass.timedomain.simulate", "example_setup")])
+def test_moved_example_setups_still_import_from_their_old_modules_with_a_warning(module, name):
+    import importlib
+
+    from dynmass.examples import setups
+
+    old = importlib.import_module(module)
+    with pytest.warns(DeprecationWarning, match=rf"{module}\.{name} moved to dynmass\.examples\.setups"):
+        obj = getattr(old, name)
+    assert obj is getattr(setups, name)

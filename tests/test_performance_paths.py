@@ -56,16 +56,16 @@ def test_closed_loop_fast_path_equals_general_block_step():
     y_ref = np.hstack(ys)
     idx = [res.labels.index(c) for c in chans]
     assert res.data.shape[1] == y_ref.shape[1]
-    assert_frf_close(res.data[idx], y_ref, rtol=1e-12, per_line=False)
-    assert_frf_close(res.drive, np.hstack(us), rtol=1e-12, per_line=False)
+    assert_frf_close(res.data[idx], y_ref, rtol=1e-12, per_line=False, equal_nan=False)
+    assert_frf_close(res.drive, np.hstack(us), rtol=1e-12, per_line=False, equal_nan=False)
     for key in ("amplitude", "control", "command", "drive"):
-        assert_frf_close(fast_updates[key], ctrl.records[key], rtol=1e-12, per_line=False)
+        assert_frf_close(fast_updates[key], ctrl.records[key], rtol=1e-12, per_line=False, equal_nan=False)
     # the history channels the loop did not compute (current, voltage, ...) are rebuilt
     # from the stored block states: check one against the general step of a fresh rig
     rig2 = td.Rig(plant, shaker, fs, ctrl.block_length(fs))
     n = rig2.n
     cur = np.hstack([rig2.advance(res.drive[s : s + n], ["current"])[0] for s in range(0, res.drive.size, n)])
-    assert_frf_close(res.data[res.labels.index("current")], cur, rtol=1e-12, per_line=False)
+    assert_frf_close(res.data[res.labels.index("current")], cur, rtol=1e-12, per_line=False, equal_nan=False)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -120,9 +120,25 @@ def test_keep_freed_memory_reuses_freed_arrays_instead_of_page_faulting_them_afr
     assert faults["keep"] < 100, faults
 
 
-def test_study_workers_get_the_allocator_settings():
-    from dynmass._memory import MALLOC_ENV
-    from dynmass.studies.engine import LOCAL_CLUSTER_CONFIG
+def _allocator_set() -> bool:
+    from dynmass import _memory
 
-    for k, v in MALLOC_ENV.items():
-        assert LOCAL_CLUSTER_CONFIG[f"distributed.nanny.pre-spawn-environ.{k}"] == v
+    return _memory._applied is True
+
+
+def test_study_workers_reuse_freed_memory_and_the_environment_is_left_alone(tmp_path):
+    """A study's worker processes run their cases with the allocator settings; starting the local
+    cluster leaves no MALLOC_ variable in this process's environment (the nanny would have left
+    its pre-spawn variables there for every later subprocess)."""
+    from distributed import Client
+
+    from dynmass import studies
+
+    before = {k: v for k, v in os.environ.items() if k.startswith("MALLOC_")}
+    study = studies.Study("sine_test", {"damping_scale": studies.Uniform(0.8, 1.2)}, n_cases=2, seed=1,
+                          fixed={"n_freq": 50})
+    with studies.local_cluster(1) as cluster, Client(cluster) as client:
+        assert not any(client.run(_allocator_set).values())  # a fresh worker: not yet
+        study.run(client=client, store=tmp_path / "s.zarr")
+        assert all(client.run(_allocator_set).values())
+    assert {k: v for k, v in os.environ.items() if k.startswith("MALLOC_")} == before

@@ -146,6 +146,10 @@ def test_old_split_complex_files_still_read(sine, tmp_path):
                  "control_accel"):
         assert np.array_equal(getattr(back, name), getattr(sine, name)), name
     assert np.iscomplexobj(back.interface_force) and back.limit_names == sine.limit_names
+    # a damaged old file: one half of a split complex variable missing -> refused as a format error
+    ds.drop_vars("interface_force__im").to_netcdf(tmp_path / "half.nc", engine="h5netcdf")
+    with pytest.raises(FileFormatError, match=r"'interface_force__im' is missing.*'interface_force'"):
+        dm.SineTestResult.from_netcdf(tmp_path / "half.nc")
 
 
 def test_results_are_frozen(sine, closed_loop):
@@ -193,3 +197,13 @@ def test_every_plot_returns_a_plot_result_and_takes_ax(sine, random, closed_loop
         random.plot(ax=ax)
     for f in (fig, fig2, fig3):
         plt.close(f)
+
+
+def test_plot_result_savefig(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    one = dm.SineProfile([5.0, 100.0], [9.81, 9.81]).plot()
+    one.savefig(tmp_path / "one.png")
+    assert (tmp_path / "one.png").stat().st_size > 0
+    one.close()

@@ -317,3 +317,15 @@ def test_srs_compiled_oscillators_equal_the_lfilter_path(kind, monkeypatch):
         ref = dm.srs(x, 1e-3, f, Q=10, kind=kind, peak=peak, convention=conv)
         monkeypatch.setattr(_signal_jit, "ENABLED", True)
         assert np.max(np.abs(fast - ref) / np.max(np.abs(ref))) < 1e-13
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_srs_refuses_an_overflowing_response(compiled, monkeypatch):
+    """A record near the float maximum overflows the oscillators: refused on both paths (the lfilter
+    path gave NaN peaks, the compiled one would have kept the finite samples before the overflow)."""
+    from dynmass import _signal_jit
+
+    monkeypatch.setattr(_signal_jit, "ENABLED", compiled)
+    x = np.random.default_rng(0).standard_normal((4000, 2)) * 1e307
+    with pytest.raises(PhysicsError, match=r"oscillator overflows.*scale the record"), np.errstate(all="ignore"):
+        dm.srs(x, 1e-3, [5.0, 50.0, 200.0], Q=50, ppc=None, peak="pos")

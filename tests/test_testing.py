@@ -61,3 +61,10 @@ def test_refuses_mismatched_grids_labels_shapes_and_nans(mass: dm.DynamicMass) -
         assert_frf_close(a, a, rtol=-1.0)
     with pytest.raises(PhysicsError, match="scalar"):
         assert_frf_close(1.0, a, rtol=1.0)
+
+
+def test_assert_frf_close_equal_nan():
+    a = np.array([1.0, np.nan])
+    assert_frf_close(a, a.copy(), rtol=1e-12)  # the same NaN: equal by default
+    with pytest.raises(AssertionError):
+        assert_frf_close(a, a.copy(), rtol=1e-12, equal_nan=False)

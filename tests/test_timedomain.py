@@ -71,10 +71,10 @@ def test_plant_frf_equals_monolithic_fe(which, fe, request):
     out = [lab for lab in p.labels if isinstance(lab, tuple)]
     ref = fe.accelerance(f, out, [EX.DRIVE]).data[:, :, 0]
     h = p.frequency_response(f, out)
-    assert_frf_close(h, ref, rtol=1e-6, per_line=False)
+    assert_frf_close(h, ref, rtol=1e-6, per_line=False, equal_nan=False)
     # the state-space path (what the time domain uses) equals the modal path
     ss = td.coupled_state_space(p)
-    assert_frf_close(ss.frequency_response(f, out), h, rtol=1e-9, per_line=False)
+    assert_frf_close(ss.frequency_response(f, out), h, rtol=1e-9, per_line=False, equal_nan=False)
 
 
 @pytest.mark.parametrize("which", ["plant_fe", "plant_cm"])
@@ -85,7 +85,7 @@ def test_interface_loads_equal_craig_bampton_interface_force(which, fe, request)
     ref = EX.spacecraft().interface_force(f, a_int)  # S2(w) a_interface (Eq. 12)
     h = p.frequency_response(f, list(td.FORCE_CHANNELS))
     for j in (0, 2, 4):  # Fx, Fz, My (the others vanish by symmetry)
-        assert_frf_close(h[:, j], ref[:, j], rtol=1e-6, per_line=False)
+        assert_frf_close(h[:, j], ref[:, j], rtol=1e-6, per_line=False, equal_nan=False)
 
 
 def test_plant_equals_sine_test_unit_drive(plant_cm):
@@ -100,12 +100,12 @@ def test_plant_equals_sine_test_unit_drive(plant_cm):
                      res.recovered[:, [0, 2, 5, 8]]]) / res.drive_force[:, None]
     h = plant_cm.frequency_response(f, labs)
     for j in range(len(labs)):
-        assert_frf_close(h[:, j], ref[:, j], rtol=1e-6, per_line=False)
+        assert_frf_close(h[:, j], ref[:, j], rtol=1e-6, per_line=False, equal_nan=False)
 
 
 def test_interface_load_rows_from_combined_modes_match_reconstruction(plant_fe, plant_cm):
     f = np.geomspace(3.0, 150.0, 40)
-    assert_frf_close(plant_fe.frequency_response(f, ["Fz", "My"]), plant_cm.frequency_response(f, ["Fz", "My"]), rtol=1e-6, per_line=False)
+    assert_frf_close(plant_fe.frequency_response(f, ["Fz", "My"]), plant_cm.frequency_response(f, ["Fz", "My"]), rtol=1e-6, per_line=False, equal_nan=False)
 
 
 def test_truncation_keeps_band_and_damping_scale():
@@ -124,16 +124,16 @@ def test_coil_velocity_and_stroke_outputs(plant_fe, fe):
     a = fe.accelerance(f, [EX.DRIVE], [EX.DRIVE]).data[:, 0, 0]
     w = 2 * np.pi * f
     h = plant_fe.frequency_response(f, ["coil_velocity", "stroke"])
-    assert_frf_close(h[:, 0], a / (1j * w), rtol=1e-6, per_line=False)
-    assert_frf_close(h[:, 1], -a / w**2, rtol=1e-6, per_line=False)
+    assert_frf_close(h[:, 0], a / (1j * w), rtol=1e-6, per_line=False, equal_nan=False)
+    assert_frf_close(h[:, 1], -a / w**2, rtol=1e-6, per_line=False, equal_nan=False)
 
 
 def test_virtual_accelerometer_rigid_kinematics(plant_fe):
     f = np.array([12.0, 31.0])
     h = plant_fe.frequency_response(f, ["C1", "C2", (13, 3), (13, 4), (13, 5)])
     # C1 at (0.5, 0, 0), C2 at (0, 0.5, 0): a_z + alpha_x y - alpha_y x
-    assert_frf_close(h[:, 0], h[:, 2] - 0.5 * h[:, 4], rtol=1e-12, per_line=False)
-    assert_frf_close(h[:, 1], h[:, 2] + 0.5 * h[:, 3], rtol=1e-12, per_line=False)
+    assert_frf_close(h[:, 0], h[:, 2] - 0.5 * h[:, 4], rtol=1e-12, per_line=False, equal_nan=False)
+    assert_frf_close(h[:, 1], h[:, 2] + 0.5 * h[:, 3], rtol=1e-12, per_line=False, equal_nan=False)
 
 
 # ============================================================================= electrics
@@ -148,10 +148,10 @@ def test_voltage_mode_electrics_closed_form(plant_fe, fe, inductance):
     cur = sh.amplifier.gain / z
     ss = td.coupled_state_space(plant_fe, sh)
     h = ss.frequency_response(f, [(13, 3), (201, 3), "current", "force", "voltage"])
-    assert_frf_close(h[:, 2], cur, rtol=1e-6, per_line=False)
-    assert_frf_close(h[:, 3], sh.bl * cur, rtol=1e-6, per_line=False)
-    assert_frf_close(h[:, 0], acc[:, 0] * sh.bl * cur, rtol=1e-6, per_line=False)
-    assert_frf_close(h[:, 1], acc[:, 1] * sh.bl * cur, rtol=1e-6, per_line=False)
+    assert_frf_close(h[:, 2], cur, rtol=1e-6, per_line=False, equal_nan=False)
+    assert_frf_close(h[:, 3], sh.bl * cur, rtol=1e-6, per_line=False, equal_nan=False)
+    assert_frf_close(h[:, 0], acc[:, 0] * sh.bl * cur, rtol=1e-6, per_line=False, equal_nan=False)
+    assert_frf_close(h[:, 1], acc[:, 1] * sh.bl * cur, rtol=1e-6, per_line=False, equal_nan=False)
     assert np.allclose(h[:, 4], sh.amplifier.gain)
 
 
@@ -163,10 +163,10 @@ def test_current_mode_electrics_closed_form(plant_fe, fe):
     g = sh.amplifier.gain
     ss = td.coupled_state_space(plant_fe, sh)
     h = ss.frequency_response(f, [(13, 3), "current", "voltage"])
-    assert_frf_close(h[:, 0], g * sh.bl * acc[:, 0], rtol=1e-6, per_line=False)
+    assert_frf_close(h[:, 0], g * sh.bl * acc[:, 0], rtol=1e-6, per_line=False, equal_nan=False)
     assert np.allclose(h[:, 1], g)
     volt = g * (sh.resistance + 1j * w * sh.inductance + sh.bl**2 * acc[:, 1] / (1j * w))
-    assert_frf_close(h[:, 2], volt, rtol=1e-6, per_line=False)
+    assert_frf_close(h[:, 2], volt, rtol=1e-6, per_line=False, equal_nan=False)
 
 
 def test_reaction_dof_makes_force_pair(fe):
@@ -175,10 +175,10 @@ def test_reaction_dof_makes_force_pair(fe):
     f = np.geomspace(3.0, 100.0, 20)
     a = fe.accelerance(f, [(13, 3), EX.DRIVE, (11, 3)], [EX.DRIVE, (11, 3)]).data
     ref = a[:, 0, 0] - a[:, 0, 1]
-    assert_frf_close(p.frequency_response(f, [(13, 3)])[:, 0], ref, rtol=1e-6, per_line=False)
+    assert_frf_close(p.frequency_response(f, [(13, 3)])[:, 0], ref, rtol=1e-6, per_line=False, equal_nan=False)
     w = 2 * np.pi * f
     vrel = (a[:, 1, 0] - a[:, 1, 1] - a[:, 2, 0] + a[:, 2, 1]) / (1j * w)
-    assert_frf_close(p.frequency_response(f, ["coil_velocity"])[:, 0], vrel, rtol=1e-6, per_line=False)
+    assert_frf_close(p.frequency_response(f, ["coil_velocity"])[:, 0], vrel, rtol=1e-6, per_line=False, equal_nan=False)
 
 
 # ======================================================================= discretisation
@@ -209,7 +209,7 @@ def test_block_stepping_is_exact_against_an_ode_solver():
     xs = np.array(xs)
     idx = rig.indices([(13, 3), "current"])
     yref = xs @ ss.C[idx].T + w[:, None] * ss.D[idx][None, :]
-    assert_frf_close(y.T, yref, rtol=1e-7, per_line=False)
+    assert_frf_close(y.T, yref, rtol=1e-7, per_line=False, equal_nan=False)
 
 
 def test_block_stepping_equals_scipy_dlsim_and_fast_path():
@@ -227,11 +227,11 @@ def test_block_stepping_equals_scipy_dlsim_and_fast_path():
     chans = [(13, 3), (201, 3), "current"]
     y_gen = np.hstack([rig.advance(amps[k] * car[k], chans) for k in range(8)])
     idx = rig.indices(chans)
-    assert_frf_close(y_gen.T, yref[:, idx], rtol=1e-10, per_line=False)
+    assert_frf_close(y_gen.T, yref[:, idx], rtol=1e-10, per_line=False, equal_nan=False)
     rig.reset()
     rig.prepare_carrier(car, chans)
     y_fast = np.hstack([rig.advance(amps[k] * car[k], chans, amplitude=amps[k], block=k) for k in range(8)])
-    assert_frf_close(y_fast, y_gen, rtol=1e-12, per_line=False)
+    assert_frf_close(y_fast, y_gen, rtol=1e-12, per_line=False, equal_nan=False)
 
 
 def test_discrete_frequency_response_is_the_steady_state(plant20):
@@ -249,7 +249,7 @@ def test_discrete_frequency_response_is_the_steady_state(plant20):
     y = np.hstack([rig.advance(u[i * n : (i + 1) * n], ["C1", "Fz", "current"]) for i in range(6)])
     h = rig.discrete_frequency_response([f0], ["C1", "Fz", "current"])[0]
     model = np.real(-1j * h[:, None] * np.exp(2j * np.pi * f0 * k / fs)[None, :])
-    assert_frf_close(y, model, rtol=1e-10, per_line=False)
+    assert_frf_close(y, model, rtol=1e-10, per_line=False, equal_nan=False)
     hc = rig.frequency_response([f0], ["C1", "Fz", "current"])[0]
     # the hold: half a sample of delay and sinc droop, plus the images at fs +- f aliased
     assert np.allclose(np.abs(h), np.abs(hc), rtol=2e-2)
@@ -269,7 +269,7 @@ def test_sweep_time_and_phase_continuity():
         t = np.linspace(0, s.duration, 20001)
         th = s.phase(t)
         fnum = np.gradient(th, t, edge_order=2) / (2 * np.pi)
-        assert_frf_close(fnum[1:-1], s.freq(t)[1:-1], rtol=1e-6, per_line=False)
+        assert_frf_close(fnum[1:-1], s.freq(t)[1:-1], rtol=1e-6, per_line=False, equal_nan=False)
         assert th[0] == 0.0
     # the controller's blocks are phase-continuous: concatenated drive == a sin(theta(t_k))
     ctrl = td.SineController(td.SineSweep(20.0, 22.0, 30.0), 1.0, (1, 3), loop=td.LoopOptions(compression=0.0001, update=0.013), drive=td.DriveOptions(drive0=0.7), alarms=td.AlarmOptions(alarm_db=None, abort_db=None))
@@ -516,7 +516,7 @@ def test_current_mode_voltage_channel_includes_l_di_dt(plant20):
     i, v, vel = res["current"], res["voltage"], res["coil_velocity"]
     ext = np.r_[0.0, 0.0, i]
     didt = (3 * ext[2:] - 4 * ext[1:-1] + ext[:-2]) * 2000.0 / 2
-    assert_frf_close(v, sh.resistance * i + sh.bl * vel + sh.inductance * didt, rtol=1e-9, per_line=False)
+    assert_frf_close(v, sh.resistance * i + sh.bl * vel + sh.inductance * didt, rtol=1e-9, per_line=False, equal_nan=False)
 
 
 def test_history_equals_loop_outputs_and_decimation(plant20):
@@ -535,7 +535,7 @@ def test_history_equals_loop_outputs_and_decimation(plant20):
         y = rig.advance(blk.samples, list(ctrl.channels))
         out.append(y[0])
         blk = ctrl.step(y)
-    assert_frf_close(np.concatenate(out), a["C1"], rtol=1e-12, per_line=False)
+    assert_frf_close(np.concatenate(out), a["C1"], rtol=1e-12, per_line=False, equal_nan=False)
 
 
 def test_nonlinear_softening_mode_shifts_the_resonance(plant20):
@@ -555,7 +555,7 @@ def test_nonlinear_softening_mode_shifts_the_resonance(plant20):
     # a "nonlinear" mode that never moves reproduces the linear run
     same = td.simulate(plant20.with_nonlinear(td.NonlinearMode(k, ref=1e12, freq_shift=-0.1)), sh, ctrl,
                        fs=1000.0, progress=False)
-    assert_frf_close(same["C1"], lin["C1"], rtol=1e-12, per_line=False)
+    assert_frf_close(same["C1"], lin["C1"], rtol=1e-12, per_line=False, equal_nan=False)
 
 
 def test_parametric_study_damping_and_compressor_speed(plant20):
@@ -705,9 +705,9 @@ needs_numba = pytest.mark.skipif(not _kernel.available(), reason="numba (the fas
 def _same_run(a, b, tol=1e-12):
     """Every time history and controller record of two runs equal to ``tol`` of its largest value."""
     assert a.status == b.status and a.abort_reason == b.abort_reason and a.labels == b.labels
-    assert_frf_close(a.data, b.data, rtol=tol, per_line=False)
-    assert_frf_close(a.drive, b.drive, rtol=tol, per_line=False)
-    assert_frf_close(a.amplifier_output, b.amplifier_output, rtol=tol, per_line=False)
+    assert_frf_close(a.data, b.data, rtol=tol, per_line=False, equal_nan=False)
+    assert_frf_close(a.drive, b.drive, rtol=tol, per_line=False, equal_nan=False)
+    assert_frf_close(a.amplifier_output, b.amplifier_output, rtol=tol, per_line=False, equal_nan=False)
     for k, v in b.updates.items():
         x, y = np.asarray(a.updates[k], float), np.asarray(v, float)
         assert x.shape == y.shape and np.array_equal(np.isnan(x), np.isnan(y)), k

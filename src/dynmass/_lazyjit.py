@@ -5,7 +5,9 @@ modal-sum admittances): :class:`LazyJit` imports numba only when the kernel is f
 asked for, compiles with ``cache=True, nogil=True, error_model="numpy"`` (no fastmath: the
 compiled code does the numpy path's IEEE operations; numpy's error model also lets a
 division be vectorised -- Python's checks every divisor for zero, a branch per element
-that kept the admittance pass scalar and 5x slower), and gives None when numba is not installed, so
+that kept the admittance pass scalar and 5x slower).  numba's on-disk cache is keyed on
+the kernel's source file (its bytecode, mtime and size), not on these flags: a change
+of the flags here must also touch every kernel module, or stale caches keep the old ones, and gives None when numba is not installed, so
 the caller runs its numpy path.
 """
 

@@ -49,3 +49,36 @@ def lazy_package(package: str, namespace: dict[str, Any], lazy: Mapping[str, str
         return sorted(set(namespace) | set(lazy) | set(submodules))
 
     return __getattr__, __dir__
+
+
+def moved_names(module: str, moved: Mapping[str, str]) -> Callable[[str], Any]:
+    """A module's ``__getattr__`` for names that moved elsewhere: found there, with a DeprecationWarning.
+
+    Parameters
+    ----------
+    module : str
+        The old module's ``__name__``.
+    moved : mapping
+        Name -> the module that defines it now.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> getattr_ = moved_names("dynmass.old", {"RigidBody": "dynmass.models.rigid"})
+    >>> with warnings.catch_warnings(record=True) as w:
+    ...     warnings.simplefilter("always")
+    ...     cls = getattr_("RigidBody")
+    >>> cls.__name__, "moved to dynmass.models.rigid" in str(w[0].message)
+    ('RigidBody', True)
+    """
+
+    def __getattr__(name: str) -> Any:
+        if name not in moved:
+            raise AttributeError(f"module {module!r} has no attribute {name!r}")
+        import warnings
+
+        warnings.warn(f"{module}.{name} moved to {moved[name]}.{name}; import it from there "
+                      f"(the old place goes in a later release)", DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module(moved[name]), name)
+
+    return __getattr__

@@ -95,6 +95,16 @@ class PlotResult(Mapping[str, Any]):
     def __len__(self) -> int:
         return len(self.figures)
 
+    def savefig(self, path: Any, **kwargs: Any) -> None:
+        """Save the figure (one plot drawn) -- what code that got a bare Figure from ``plot()`` called.
+
+        With several figures, save each by name: ``res["armature"].savefig(...)``.
+        """
+        if len(self.figures) != 1:
+            raise LabelError(f"savefig: {len(self.figures)} figures were drawn ({list(self.figures)}); "
+                             f"save each by name, e.g. plots[{next(iter(self.figures), '')!r}].savefig(path)")
+        self.figure.savefig(path, **kwargs)
+
     def close(self) -> None:
         """Close every figure (matplotlib keeps them open otherwise)."""
         import matplotlib.pyplot as plt

@@ -6,7 +6,9 @@ in one pass over the record, keeping only the running maximum and minimum of ``y
 ``(n_t, n_ch)`` complex work array per frequency.  The complex products are written out
 in the order :func:`scipy.signal.lfilter` and numpy do them (``(p_r v_r - p_i v_i) + x``,
 ``d x + (R_r v_r - R_i v_i)``), so the peaks agree with the lfilter path to the last bits
-(``tests/test_signal.py``).  Without numba, :func:`kernel` returns None and ``srs`` runs
+(``tests/test_signal.py``).  A NaN response (an overflowed state) fails both comparisons, so it
+is flagged per channel and gives NaN extremes; ``srs`` refuses non-finite extremes from
+either path.  Without numba, :func:`kernel` returns None and ``srs`` runs
 one ``lfilter`` per natural frequency.
 """
 
@@ -30,12 +32,14 @@ def _srs_extremes(x: np.ndarray, d: np.ndarray, r_re: np.ndarray, r_im: np.ndarr
     vi = np.empty(n_c)
     hi = np.empty(n_c)
     lo = np.empty(n_c)
+    bad = np.empty(n_c, np.bool_)
     for k in range(d.size):
         pr, pi, rr, ri, dk = p_re[k], p_im[k], r_re[k], r_im[k], d[k]
         vr[:] = 0.0
         vi[:] = 0.0
         hi[:] = -np.inf
         lo[:] = np.inf
+        bad[:] = False
         for t in range(n_t):
             for c in range(n_c):  # the channels' recursions side by side (independent chains)
                 xt = x[t, c]
@@ -48,6 +52,12 @@ def _srs_extremes(x: np.ndarray, d: np.ndarray, r_re: np.ndarray, r_im: np.ndarr
                     hi[c] = y
                 if y < lo[c]:
                     lo[c] = y
+                if y != y:  # NaN (an overflowed state): no comparison keeps it
+                    bad[c] = True
+        for c in range(n_c):
+            if bad[c]:
+                hi[c] = np.nan
+                lo[c] = np.nan
         y_max[k] = hi
         y_min[k] = lo
 

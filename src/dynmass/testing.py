@@ -69,7 +69,8 @@ def _check_alike(a: np.ndarray, d: np.ndarray, fa: Any, fd: Any, labels: tuple[A
             raise AssertionError(f"FRFs differ in their {what} DOFs: actual {list(la)}, desired {list(ld)}")
 
 
-def assert_frf_close(actual: Any, desired: Any, rtol: float, per_line: bool = True, atol: float = 0.0) -> None:
+def assert_frf_close(actual: Any, desired: Any, rtol: float, per_line: bool = True, atol: float = 0.0,
+                     equal_nan: bool = True) -> None:
     """Assert that two frequency responses agree, line by line, relative to each line's largest entry.
 
     Passes when, at every frequency line ``k`` (axis 0),
@@ -77,7 +78,8 @@ def assert_frf_close(actual: Any, desired: Any, rtol: float, per_line: bool = Tr
         max |actual[k] - desired[k]|  <=  atol + rtol * S_k,
 
     with ``S_k = max |desired[k]|`` (``per_line=True``) or ``S_k = max |desired|`` over
-    all lines (``per_line=False``).  A NaN in either that is not a NaN in both fails.
+    all lines (``per_line=False``).  A NaN in either that is not a NaN in both fails
+(any NaN fails with ``equal_nan=False``).
 
     Parameters
     ----------
@@ -90,6 +92,9 @@ def assert_frf_close(actual: Any, desired: Any, rtol: float, per_line: bool = Tr
         Scale by each line's largest entry (default) or by the array's.
     atol : float
         Absolute tolerance, in the units of the data.
+    equal_nan : bool
+        Whether a NaN at the same place in both counts as equal (default); False for
+        results that must be finite (a simulation that blew up on both paths fails).
 
     Raises
     ------
@@ -109,7 +114,8 @@ def assert_frf_close(actual: Any, desired: Any, rtol: float, per_line: bool = Tr
     _check_alike(a, d, fa, fd, (oa, ia, od, id_))
     n = a.shape[0]
     diff = np.abs(a - d).reshape(n, -1)
-    diff[np.isnan(a).reshape(n, -1) & np.isnan(d).reshape(n, -1)] = 0.0
+    if equal_nan:
+        diff[np.isnan(a).reshape(n, -1) & np.isnan(d).reshape(n, -1)] = 0.0
     diff[np.isnan(diff)] = np.inf
     mag = np.nan_to_num(np.abs(d), nan=0.0).reshape(n, -1)
     if not mag.shape[1]:
@@ -120,7 +126,9 @@ def assert_frf_close(actual: Any, desired: Any, rtol: float, per_line: bool = Tr
     bad = err > allowed
     if not bad.any():
         return
-    excess = np.where(bad, err / np.where(allowed > 0, allowed, np.inf), -1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):  # inf / inf for a NaN entry (made inf below)
+        excess = np.where(bad, err / np.where(allowed > 0, allowed, np.inf), -1.0)
+    excess[bad & ~(excess >= 0)] = np.inf  # the NaN of inf / inf: out of tolerance
     excess[bad & (allowed == 0)] = np.inf
     k = int(np.argmax(excess))
     flat = int(np.argmax(diff[k]))

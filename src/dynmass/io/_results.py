@@ -79,5 +79,10 @@ def read_result(path: str | os.PathLike[str], kind: str, *, legacy: str | None =
             f"path: {os.fspath(path)!r} does not hold a dynmass {kind} (its dynmass_kind is {got!r}); "
             f"read it with dynmass.io.read_dataset"
         )
+    for name in map(str, ds.data_vars):  # a split complex variable whose other half is missing
+        if name.endswith(("__re", "__im")):
+            other = name[:-4] + ("__im" if name.endswith("__re") else "__re")
+            raise FileFormatError(f"path: variable {other!r} is missing in {os.fspath(path)!r} "
+                                  f"(the other part of the complex {name[:-4]!r})")
     return ds
 

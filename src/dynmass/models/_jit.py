@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+# compiled with error_model="numpy" (see _lazyjit: a change of the jit flags must touch this file,
+# numba's on-disk cache is keyed on it)
 from .._lazyjit import LazyJit
 
 #: set False to use the numpy passes even with numba installed (tests compare the two)

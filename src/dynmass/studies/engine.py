@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._memory import MALLOC_ENV
 from .._validate import check_allocation
 from ..errors import InputTypeError
 from .analysis import load
@@ -345,6 +344,14 @@ class Study:
         xarray.Dataset
             As :func:`load`: dims :attr:`dims` (+ the metrics' own), the metrics as
             data variables, the parameters as coordinates and ``status``.
+
+        Notes
+        -----
+        Every process that runs cases -- the workers, and this process with
+        ``scheduler="serial"`` or a threads cluster -- calls
+        :func:`dynmass.keep_freed_memory` first: glibc then keeps freed blocks below 32 MB
+        for reuse instead of page-faulting each new array afresh (1.5-3x faster cases on a
+        virtual machine), and the process holds on to up to 256 MB of freed memory.
         """
         if errors not in ("raise", "skip"):
             raise StudyError(f"errors: expected 'raise' or 'skip', got {errors!r}")
@@ -655,14 +662,16 @@ def _dask_config_address() -> str | None:
         return None
 
 
-#: dask settings of :func:`local_cluster` (its workers get them too): glibc's allocator keeps freed
-#: arrays for reuse (:data:`dynmass._memory.MALLOC_ENV`, instead of distributed's 64 KiB trim threshold);
+#: dask settings of :func:`local_cluster` (its workers get them too): not distributed's 64 KiB
+#: ``MALLOC_TRIM_THRESHOLD_`` (each batch sets glibc's allocator to reuse freed blocks instead,
+#: :func:`dynmass.keep_freed_memory`; as environment variables the nanny would also leave them in
+#: the caller's ``os.environ``, for every process the user starts afterwards);
 #: no statistical profiler in the workers (it samples every worker thread each 10 ms), a system
 #: monitor (psutil, in the scheduler, each nanny and each worker) every 5 s instead of 0.5 s, the
 #: event-loop health tick every 200 ms instead of 20 ms, the workers' memory check every 1 s instead
 #: of 0.1 s -- on a 2-core machine every such cycle is taken from the cases (measured idle: the
 #: client process 40 -> 30 ms of CPU per second, the workers and nannies 68 -> 43 ms/s at load 9)
-LOCAL_CLUSTER_CONFIG: dict[str, Any] = {**{f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in MALLOC_ENV.items()},
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
                                         "distributed.worker.profile.enabled": False,
                                         "distributed.admin.system-monitor.interval": "5s",
                                         "distributed.admin.system-monitor.gil.enabled": False,
@@ -679,11 +688,11 @@ def local_cluster(workers: int | None = None, processes: bool = True, **kwargs: 
 
     ``workers`` single-threaded workers (default: the CPU count), worker processes
     with one BLAS thread each (:data:`WORKER_ENV`), neither the workers' statistical
-    profiler nor a frequent system monitor (:data:`LOCAL_CLUSTER_CONFIG`), glibc's allocator set to
-    keep freed blocks below 32 MB for reuse (:mod:`dynmass._memory`; distributed's own
-    ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB makes every array above 128 KiB be mmapped and
-    page-faulted afresh, and a sine-test case then runs 1.5-3x slower), a dashboard on a
-    free port and quiet logs.
+    profiler nor a frequent system monitor (:data:`LOCAL_CLUSTER_CONFIG`), without
+    distributed's ``MALLOC_TRIM_THRESHOLD_`` of 64 KiB (every array above 128 KiB would be
+    mmapped and page-faulted afresh, and a sine-test case run 1.5-3x slower; each batch
+    sets glibc to keep freed blocks below 32 MB for reuse, :mod:`dynmass._memory`), a
+    dashboard on a free port and quiet logs.
     ``kwargs`` go to :class:`~distributed.LocalCluster`.
 
     Examples

@@ -185,7 +185,7 @@ class ModeFit:
         cand = np.flatnonzero(self.status[k] == 4)
         keep: list[int] = []
         # orders holding a pole within the tolerances of each candidate: all orders' poles at once
-        f_all, z_all = (np.concatenate([getattr(p, a) for p in self.poles] + [np.zeros(1)]) for a in ("freq", "zeta"))
+        f_all, z_all = (np.concatenate([getattr(p, a) for p in self.poles] + [np.full(1, np.nan)]) for a in ("freq", "zeta"))  # NaN pad: never close
         starts = np.cumsum([0] + [p.freq.size for p in self.poles[:-1]])
         sizes = np.array([p.freq.size for p in self.poles])
         fc, zc = ps.freq[cand, None], ps.zeta[cand, None]

@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+# compiled with error_model="numpy" (see _lazyjit: a change of the jit flags must touch this file,
+# numba's on-disk cache is keyed on it)
 from .._lazyjit import LazyJit
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from .._lazyload import moved_names
 from .._validate import as_array, as_freq, count, solve_lines
 from ..channels import FORCE_CHANNELS, rigid_rows
 from ..dofs import DOF, as_dofs, format_dof, index_of
@@ -566,3 +567,7 @@ def _band(band: Any) -> tuple[float, float]:
     if not (0 <= lo < hi):
         raise PhysicsError(f"band: expected (fmin, fmax) with 0 <= fmin < fmax, got ({lo:g}, {hi:g})")
     return lo, hi
+
+
+#: ``example_plant`` moved to the examples layer (:mod:`dynmass.examples.setups`): found there, with a warning
+__getattr__ = moved_names(__name__, {"example_plant": "dynmass.examples.setups"})

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .._lazyload import moved_names
 from .._validate import as_freq, solve_lines
 from ..errors import InputTypeError, PhysicsError
 from .plant import Label, Plant, find_label, label_list
@@ -260,3 +261,7 @@ def coupled_state_space(
     c = np.vstack([c_mech + np.outer(bl * df, cur_c), cur_c, np.zeros(2 * n), bl * cur_c])
     d = np.r_[bl * df * cur_d, cur_d, 1.0, bl * cur_d]
     return StateSpace(a, bu, c, d, np.zeros(n_out + 3), labels, "voltage", amp.gain, n)
+
+
+#: ``example_shaker`` moved to the examples layer (:mod:`dynmass.examples.setups`): found there, with a warning
+__getattr__ = moved_names(__name__, {"example_shaker": "dynmass.examples.setups"})

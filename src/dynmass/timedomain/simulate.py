@@ -57,6 +57,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.optimize
 
+from .._lazyload import moved_names
 from .._plotting import PlotResult, new_axes
 from .._validate import check_allocation
 from ..errors import InputTypeError, PhysicsError, ShapeError
@@ -1179,3 +1180,7 @@ def _simulate(plant: Plant, shaker: Shaker | None, controller: SineController, f
         abort_reason=controller.abort_reason, abort_time=controller.abort_time, abort_freq=controller.abort_freq,
         nonlinear=nl, settings=settings, elapsed=elapsed, grace=controller.grace,
     )
+
+
+#: ``example_setup`` moved to the examples layer (:mod:`dynmass.examples.setups`): found there, with a warning
+__getattr__ = moved_names(__name__, {"example_setup": "dynmass.examples.setups"})
