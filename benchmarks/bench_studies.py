@@ -84,6 +84,7 @@ def make_closed_loop_study(n_cases: int) -> Study:
 
 
 def _warm() -> None:
+    dm.keep_freed_memory()  # every process that runs cases: the same allocator as the study's workers
     studies.sine_test_case(n_freq=20)  # builds the example models once per process
     studies.closed_loop_case(f_start=20.0, f_end=20.2)
 
