@@ -38,17 +38,18 @@ def _spin(core: int) -> None:
 
 
 @contextlib.contextmanager
-def busy_core(on: bool = True, core: int = 0) -> Iterator[None]:
+def busy_core(on: bool = True, core: int = 0, settle: float = 0.5) -> Iterator[None]:
     """Keep one core busy (a spawned process spinning on ``core``) while the block runs.
 
     The "other core busy" condition of the issue-22 targets; ``on=False`` does nothing.
+    ``settle`` seconds are given to the spawned interpreter to start spinning.
     """
     if not on:
         yield
         return
     hog = mp.get_context("spawn").Process(target=_spin, args=(core,), daemon=True)
     hog.start()
-    time.sleep(0.5)  # the spawned interpreter up and spinning
+    time.sleep(settle)
     try:
         yield
     finally:

@@ -50,7 +50,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-from _harness import _spin  # noqa: E402
+from _harness import busy_core  # noqa: E402
 
 import dynmass as dm  # noqa: E402
 from dynmass import studies  # noqa: E402
@@ -150,7 +150,6 @@ def target(n_cases: int, n_freq: int, repeat: int, tmp: Path, competing: bool) -
 
     st = make_study(n_cases, n_freq)
     ctx = mp.get_context("spawn")
-    hog = ctx.Process(target=_spin, args=(0,), daemon=True) if competing else None
     rows: list[dict[str, float]] = []
     _warm()
     with studies.local_cluster(2) as cluster, Client(cluster) as client, ctx.Pool(2, initializer=_warm) as pool:
@@ -160,10 +159,7 @@ def target(n_cases: int, n_freq: int, repeat: int, tmp: Path, competing: bool) -
         xr.testing.assert_identical(ds, ref)  # bit for bit: the same store content as the serial run
         jobs = [(st.fixed, p) for p in st.cases()]
         pool.map(_pool_case, jobs[:4], chunksize=1)
-        if hog is not None:
-            hog.start()
-            time.sleep(1.0)
-        try:
+        with busy_core(competing, settle=1.0):
             for _ in range(repeat):
                 la = os.getloadavg()[0]
                 ts = serial_loop(st)
@@ -176,10 +172,6 @@ def target(n_cases: int, n_freq: int, repeat: int, tmp: Path, competing: bool) -
                 tp = time.perf_counter() - t0
                 rows.append({"load": la, "serial": ts, "workers_2": tw, "pool_2": tp, "client_cpu": cw,
                              "writes": lr.get("writes", lr["batches"]), "tasks": lr["batches"]})
-        finally:
-            if hog is not None:
-                hog.kill()
-                hog.join()
     return {"n_cases": n_cases, "n_freq": n_freq, "competing": competing, "rows": rows}
 
 

@@ -456,8 +456,9 @@ def srs(
             x = _upsample_linear(x, factor) if resample == "linear" else scipy.signal.resample_poly(x, factor, 1, axis=0)
             step /= factor
     hi, lo = _srs_extremes(x, *_modal_filter(f, step, _zeta(Q), kind))
-    if not (np.isfinite(hi).all() and np.isfinite(lo).all()):
-        k = int(np.flatnonzero(~(np.isfinite(hi) & np.isfinite(lo)).all(axis=1))[0])
+    finite = (np.isfinite(hi) & np.isfinite(lo)).all(axis=1)
+    if not finite.all():
+        k = int(np.flatnonzero(~finite)[0])
         raise PhysicsError(
             f"signal: the response of the {f[k]:g} Hz oscillator overflows the floating-point range "
             f"(|signal| up to {float(np.max(np.abs(x))):.3g}); scale the record (e.g. to g or km/s^2) and the result back"
